@@ -58,10 +58,11 @@ def tiny_spec(tmp_path: Path) -> Path:
 
 
 def stored_tables(results: Path, experiment: str = "tiny") -> dict[str, pd.DataFrame]:
-    """The three tables of a results folder, wall-clock columns dropped, in a fixed order."""
+    """The tables of a results folder, wall-clock columns dropped, in a fixed order."""
     out = {}
-    for t in ("episodes", "updates", "evals"):
+    for t in ("episodes", "updates", "evals", "trajectories"):
         df = pd.read_parquet(results / experiment / t).drop(columns=["wall_s"], errors="ignore")
         order = ("run_id", "episode", "update", "agent", "eval_round", "eval_episode")
+        order += ("entity", "index", "step")
         out[t] = df.sort_values([c for c in order if c in df]).reset_index(drop=True)
     return out

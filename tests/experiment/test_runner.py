@@ -7,9 +7,17 @@ import torch
 from typer.testing import CliRunner
 
 from ugvbench.cli import app
+from ugvbench.env import CommNavCore, scenario_config
 from ugvbench.env.metrics import EPISODE_METRICS
 from ugvbench.experiment.run_files import RUN_FILES, load_policy
-from ugvbench.experiment.runner import WALL_COLUMNS, RunConfig, run
+from ugvbench.experiment.runner import (
+    EVAL_SEED,
+    TRAJECTORY_EPISODES,
+    WALL_COLUMNS,
+    RunConfig,
+    _episode_seeds,
+    run,
+)
 
 SMALL = {"batch_size": 32, "learning_starts": 200, "update_every": 10}
 
@@ -25,7 +33,7 @@ def _drop_wall(df: pd.DataFrame) -> pd.DataFrame:
 
 def test_a_run_is_a_pure_function_of_its_config():
     a, b = run(_cfg(seed=3)), run(_cfg(seed=3))
-    for name in ("episodes", "updates", "evals"):
+    for name in ("episodes", "updates", "evals", "trajectories"):
         pd.testing.assert_frame_equal(_drop_wall(getattr(a, name)), _drop_wall(getattr(b, name)))
     for k in a.policy:
         assert torch.equal(a.policy[k], b.policy[k])
@@ -42,6 +50,35 @@ def test_tables_have_the_metrics_and_one_row_per_episode_and_agent():
     assert sorted(r.evals.eval_round.unique()) == [0, 1, 2]
     assert (r.evals.groupby("eval_round").size() == 4).all()
     assert set(r.timing) >= {"env_s", "act_s", "learn_s", "total_s"}
+
+
+def test_trajectories_are_the_final_evaluation_paths():
+    cfg = _cfg(episodes=24, eval_every=24)
+    r = run(cfg)
+    t = r.trajectories
+    keep = min(cfg.eval_episodes, TRAJECTORY_EPISODES)
+    steps = 25  # main: max_steps
+    per_kind = t.groupby("entity").size().to_dict()
+    # UGVs and the BS every step (0..25); obstacles and targets once, at step 0
+    assert per_kind == {
+        "ugv": keep * 3 * 26,
+        "bs": keep * 26,
+        "obstacle": keep * 5,
+        "target": keep * 3,
+    }
+    core = CommNavCore(scenario_config("main"), num_envs=cfg.eval_episodes)
+    core.reset(seed=_episode_seeds(EVAL_SEED, 0, cfg.eval_episodes))
+    start = t[(t.step == 0) & (t.entity == "ugv")].sort_values(["eval_episode", "index"])
+    np.testing.assert_array_equal(start[["x", "y"]].to_numpy(), core.pos[:keep, :3].reshape(-1, 2))
+    np.testing.assert_array_equal(start.sir_db.to_numpy(), core.sir[:keep].ravel())
+    targets = t[t.entity == "target"].sort_values(["eval_episode", "index"])
+    np.testing.assert_array_equal(
+        targets[["x", "y"]].to_numpy(), core.targets[:keep].reshape(-1, 2)
+    )
+    # the UGVs move, and the last step's SIR is the final evaluation's
+    last = t[(t.step == steps) & (t.entity == "ugv")]
+    assert not np.allclose(last[["x", "y"]].to_numpy(), start[["x", "y"]].to_numpy())
+    assert last.sir_db.notna().all() and t[t.entity == "bs"].sir_db.isna().all()
 
 
 def test_gradient_steps_per_transition_do_not_depend_on_the_batch_of_envs():

@@ -22,7 +22,14 @@ from ugvbench.experiment.runner import RunResult
 __all__ = ["RUN_FILES", "atomic_write", "load_policy", "write_run_dir"]
 
 #: The files a complete run folder holds.
-RUN_FILES = ("episodes.parquet", "updates.parquet", "evals.parquet", "policy.pt", "run.json")
+RUN_FILES = (
+    "episodes.parquet",
+    "updates.parquet",
+    "evals.parquet",
+    "trajectories.parquet",
+    "policy.pt",
+    "run.json",
+)
 
 
 def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
@@ -44,7 +51,7 @@ def _parquet(df: pd.DataFrame) -> Callable[[Path], None]:
 
 
 def write_run_dir(result: RunResult, out: Path, extra: dict[str, Any] | None = None) -> list[Path]:
-    """Write episodes/updates/evals as Parquet, the policy weights and ``run.json``."""
+    """Write episodes/updates/evals/trajectories as Parquet, the policy weights and ``run.json``."""
     out = Path(out)
     meta = {"config": result.config, "timing": result.timing, **(extra or {})}
     text = json.dumps(meta, indent=2, sort_keys=True, default=str)
@@ -52,6 +59,7 @@ def write_run_dir(result: RunResult, out: Path, extra: dict[str, Any] | None = N
         atomic_write(out / "episodes.parquet", _parquet(result.episodes)),
         atomic_write(out / "updates.parquet", _parquet(result.updates)),
         atomic_write(out / "evals.parquet", _parquet(result.evals)),
+        atomic_write(out / "trajectories.parquet", _parquet(result.trajectories)),
         atomic_write(out / "policy.pt", lambda p: torch.save(result.policy, p)),
         atomic_write(out / "run.json", lambda p: p.write_text(text)),
     ]

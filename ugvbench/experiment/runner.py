@@ -12,7 +12,10 @@ Tables (pandas DataFrames):
 - ``updates``: one row per gradient step and agent: losses, environment transitions so far,
   and the hyperparameters in force;
 - ``evals``: every ``eval_every`` episodes, ``eval_episodes`` deterministic episodes on fixed
-  evaluation seeds (the same for every run and method), one row each.
+  evaluation seeds (the same for every run and method), one row each;
+- ``trajectories``: the paths of the final evaluation's first :data:`TRAJECTORY_EPISODES`
+  episodes (paper Fig. 8): one row per step and vehicle (UGVs with their SIR, mobile BSs), and
+  one row at step 0 per obstacle and target, which do not move.
 """
 
 from __future__ import annotations
@@ -30,12 +33,14 @@ from ugvbench.algos.base import EnvSpec, Learner
 from ugvbench.algos.registry import get, make_learner
 from ugvbench.env import CommNavCore, EpisodeAccumulator, scenario_config
 
-__all__ = ["EVAL_SEED", "WALL_COLUMNS", "RunConfig", "RunResult", "run"]
+__all__ = ["EVAL_SEED", "TRAJECTORY_EPISODES", "WALL_COLUMNS", "RunConfig", "RunResult", "run"]
 
 #: Root of the evaluation seeds: evaluation episode i is seeded by SeedSequence([EVAL_SEED, i]).
 EVAL_SEED = 20_240_601
 #: Columns that hold wall-clock times; everything else is a pure function of the RunConfig.
 WALL_COLUMNS = ("wall_s",)
+#: Final-evaluation episodes whose paths are kept (the ``trajectories`` table, Fig. 8).
+TRAJECTORY_EPISODES = 4
 
 ProgressFn = Callable[[int, int, float], None]
 
@@ -80,6 +85,7 @@ class RunResult:
     episodes: pd.DataFrame
     updates: pd.DataFrame
     evals: pd.DataFrame
+    trajectories: pd.DataFrame
     policy: dict[str, torch.Tensor]
     timing: dict[str, float]
     config: dict[str, Any]
@@ -105,6 +111,7 @@ class _Loop:
         self.episode_rows: list[dict[str, Any]] = []
         self.update_rows: list[dict[str, Any]] = []
         self.eval_rows: list[dict[str, Any]] = []
+        self.trajectory_frames: list[pd.DataFrame] = []
         self.start = time.perf_counter()
 
     def core(self, b: int) -> CommNavCore:
@@ -145,8 +152,9 @@ class _Loop:
         learner.end_episodes(first + b, metrics["return"])
         return metrics
 
-    def evaluate(self, after: int, round_: int) -> None:
-        """Deterministic episodes on the fixed evaluation seeds."""
+    def evaluate(self, after: int, round_: int, record_paths: bool = False) -> None:
+        """Deterministic episodes on the fixed evaluation seeds (``record_paths``: keep the
+        first :data:`TRAJECTORY_EPISODES` episodes' paths)."""
         n = self.cfg.eval_episodes
         if n == 0:
             return
@@ -155,9 +163,14 @@ class _Loop:
         obs = core.reset(seed=_episode_seeds(EVAL_SEED, 0, n))
         self.learner.begin_episodes(n, explore=False)
         acc = EpisodeAccumulator(n, self.env_config.outage_db)
-        for _ in range(self.env_config.max_steps):
+        keep = min(n, TRAJECTORY_EPISODES) if record_paths else 0
+        if keep:
+            self.trajectory_frames.append(_positions(core, keep, 0, static=True))
+        for t in range(1, self.env_config.max_steps + 1):
             obs, reward, _, info = core.step(self.learner.act(obs, explore=False))
             acc.add(reward, info)
+            if keep:
+                self.trajectory_frames.append(_positions(core, keep, t, static=False))
         metrics = acc.result()
         for i in range(n):
             row = {"eval_round": round_, "after_episodes": after, "eval_episode": i}
@@ -179,7 +192,7 @@ def run(cfg: RunConfig, progress: ProgressFn | None = None) -> RunResult:
             done += b
             if done >= next_eval or done == cfg.episodes:
                 round_ += 1
-                loop.evaluate(done, round_)
+                loop.evaluate(done, round_, record_paths=done == cfg.episodes)
                 while next_eval <= done:
                     next_eval += cfg.resolved_eval_every
             if progress is not None:
@@ -189,6 +202,7 @@ def run(cfg: RunConfig, progress: ProgressFn | None = None) -> RunResult:
             episodes=pd.DataFrame(loop.episode_rows),
             updates=pd.DataFrame(loop.update_rows, columns=_update_columns(loop)),
             evals=pd.DataFrame(loop.eval_rows),
+            trajectories=_trajectories(loop.trajectory_frames),
             policy=loop.learner.policy_state_dict(),
             timing=timing,
             config={
@@ -207,3 +221,39 @@ def _update_columns(loop: _Loop) -> list[str] | None:
         return None
     hp = [f"hp_{k}" for k in loop.learner.hyperparameters()]
     return ["update", "agent", "critic_loss", "actor_loss", "transitions", *hp]
+
+
+TRAJECTORY_COLUMNS = ["eval_episode", "step", "entity", "index", "x", "y", "sir_db"]
+
+
+def _positions(core: CommNavCore, keep: int, step: int, static: bool) -> pd.DataFrame:
+    """The first ``keep`` environments' vehicles (and, with ``static``, obstacles and targets)
+    at ``step``, one row per entity."""
+    m, v = core.n_ugvs, core.n_vehicles
+    groups = [("ugv", core.pos[:keep, :m], core.sir[:keep]), ("bs", core.pos[:keep, m:v], None)]
+    if static:
+        groups += [("obstacle", core.pos[:keep, v:], None), ("target", core.targets[:keep], None)]
+    frames = []
+    for kind, xy, sir in groups:
+        episodes, index = np.meshgrid(np.arange(keep), np.arange(xy.shape[1]), indexing="ij")
+        frames.append(
+            pd.DataFrame(
+                {
+                    "eval_episode": episodes.ravel(),
+                    "step": step,
+                    "entity": kind,
+                    "index": index.ravel(),
+                    "x": xy[..., 0].ravel(),
+                    "y": xy[..., 1].ravel(),
+                    "sir_db": np.nan if sir is None else sir.ravel(),
+                }
+            )
+        )
+    return pd.concat(frames, ignore_index=True)
+
+
+def _trajectories(frames: list[pd.DataFrame]) -> pd.DataFrame:
+    if not frames:
+        return pd.DataFrame(columns=TRAJECTORY_COLUMNS)
+    out = pd.concat(frames, ignore_index=True)
+    return out.sort_values(["eval_episode", "entity", "index", "step"], ignore_index=True)

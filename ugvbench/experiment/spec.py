@@ -119,6 +119,7 @@ class PlannedRun:
     config: RunConfig
     run_id: str
     implemented: bool
+    scale: str = "small"
 
     def labels(self) -> dict[str, Any]:
         """The identifying columns every stored row carries."""
@@ -304,6 +305,7 @@ def plan_runs(
                         config=cfg,
                         run_id=run_id(payload),
                         implemented=entry.implemented,
+                        scale=scale,
                     )
                 )
     return runs

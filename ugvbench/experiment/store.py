@@ -4,12 +4,13 @@ Layout::
 
     results/<experiment>/
         store.json                   schema version of this folder
-        episodes/<run_id>.parquet    \\
-        updates/<run_id>.parquet      > every row carries experiment, scenario, algorithm,
-        evals/<run_id>.parquet       /  seed, run_id
-        policies/<run_id>.pt         final weights (torch.load(..., weights_only=True))
-        manifests/<run_id>.json      resolved spec, hashes, versions, host, times, status, error
-        .lock                        held by the sweep that writes here
+        episodes/<run_id>.parquet      \\
+        updates/<run_id>.parquet        | every row carries experiment, scenario,
+        evals/<run_id>.parquet          | algorithm, seed, run_id
+        trajectories/<run_id>.parquet  /  (final-evaluation paths, Fig. 8)
+        policies/<run_id>.pt           final weights (torch.load(..., weights_only=True))
+        manifests/<run_id>.json        resolved spec, scale, versions, host, times, status
+        .lock                          held by the sweep that writes here
 
 so that ``pandas.read_parquet("results/<experiment>/episodes")`` loads every run. Every file
 is written to a hidden temporary name and renamed (readers skip names starting with "."), and
@@ -53,7 +54,7 @@ __all__ = [
 ]
 
 #: Bump when the layout or the columns change; a folder of another schema is refused.
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: the trajectories table; the scale in manifests
 
 LABELS = ["experiment", "scenario", "algorithm", "seed", "run_id"]
 HYPERPARAMETERS = [
@@ -81,6 +82,7 @@ TABLES: dict[str, list[str]] = {
         *HYPERPARAMETERS,
     ],
     "evals": [*LABELS, "eval_round", "after_episodes", "eval_episode", *EPISODE_METRICS],
+    "trajectories": [*LABELS, "eval_episode", "step", "entity", "index", "x", "y", "sir_db"],
 }
 
 
@@ -106,7 +108,7 @@ def _git_commit() -> str | None:
     return out.stdout.strip() or None if out.returncode == 0 else None
 
 
-_STRINGS = {"experiment", "scenario", "algorithm", "run_id"}
+_STRINGS = {"experiment", "scenario", "algorithm", "run_id", "entity"}
 _INTEGERS = {
     "seed",
     "episode",
@@ -116,6 +118,8 @@ _INTEGERS = {
     "eval_round",
     "after_episodes",
     "eval_episode",
+    "step",
+    "index",
 }
 
 
@@ -227,6 +231,7 @@ class ExperimentStore:
         return {
             "run_id": run.run_id,
             **run.labels(),
+            "scale": run.scale,
             "run_config": {**run.config.__dict__},
             "versions": {
                 "python": platform.python_version(),
@@ -271,22 +276,48 @@ class ExperimentStore:
         text = json.dumps(manifest, indent=2, sort_keys=True, default=str)
         atomic_write(self.path("manifests", run_id), lambda p: p.write_text(text))
 
-    def manifests(self) -> list[dict[str, Any]]:
-        """Every readable manifest of the folder."""
+    def manifests(self, strict: bool = False) -> list[dict[str, Any]]:
+        """Every readable manifest of the folder; with ``strict``, an unreadable one is a
+        :class:`StoreError` naming the file (the sweep instead reruns such a run)."""
         out = []
         for p in sorted((self.dir / "manifests").glob("*.json")):
             try:
                 out.append(json.loads(p.read_text()))
-            except (OSError, json.JSONDecodeError):
-                continue
+            except (OSError, json.JSONDecodeError) as err:
+                if strict:
+                    raise StoreError(
+                        f"{p}: unreadable run manifest ({err}); delete it and rerun "
+                        "`ugvbench run` to redo that run"
+                    ) from None
         return out
 
-    def read(self, table: str) -> pd.DataFrame:
-        """Every complete run's rows of ``table`` (files of runs not complete are skipped)."""
-        complete = [m["run_id"] for m in self.manifests() if m.get("status") == "complete"]
-        frames = [
-            pd.read_parquet(self.path(table, r)) for r in complete if self.path(table, r).exists()
-        ]
+    def read(self, table: str, strict: bool = False) -> pd.DataFrame:
+        """Every complete run's rows of ``table`` (files of runs not complete are skipped).
+
+        With ``strict`` (the report), a complete run's file that is missing, unreadable or not
+        of the table's columns is a :class:`StoreError` naming the file.
+        """
+        complete = [m["run_id"] for m in self.manifests(strict) if m.get("status") == "complete"]
+        frames = []
+        for r in complete:
+            path = self.path(table, r)
+            if not path.exists() and not strict:
+                continue
+            try:
+                df = pd.read_parquet(path)
+            except (OSError, pa.ArrowException) as err:
+                if not strict:
+                    continue
+                raise StoreError(
+                    f"{path}: unreadable {table} table of a complete run ({err}); delete its "
+                    f"manifest {self.path('manifests', r).name} and rerun `ugvbench run`"
+                ) from None
+            if strict and list(df.columns) != TABLES[table]:
+                raise StoreError(
+                    f"{path}: columns {list(df.columns)} are not the {table} schema "
+                    f"{TABLES[table]}; this file was not written by this version of ugvbench"
+                )
+            frames.append(df)
         return (
             pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=TABLES[table])
         )
