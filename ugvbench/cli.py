@@ -341,6 +341,61 @@ def status(results: ResultsOpt = Path("results")) -> None:
     console.print(table)
 
 
+@app.command()
+def report(
+    experiments: Annotated[
+        list[str] | None,
+        typer.Argument(help="Experiments to report (default: every spec in experiments/)."),
+    ] = None,
+    results: ResultsOpt = Path("results"),
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Folder for figures and documents [default: RESULTS/report]."),
+    ] = None,
+    scale: Annotated[
+        str | None, typer.Option(help="Scale to report (default: the largest one stored).")
+    ] = None,
+    fmt: Annotated[
+        list[str], typer.Option("--format", help="Figure formats (PNG is always written).")
+    ] = ["png", "pdf"],  # noqa: B006 - typer reads the default
+) -> None:
+    """Every figure and the paper's claims, from the stored results alone."""
+    from ugvbench.experiment.spec import SpecError
+    from ugvbench.experiment.store import StoreError
+    from ugvbench.report.build import make_report
+
+    target = out if out is not None else results / "report"
+    try:
+        made = make_report(
+            results,
+            target,
+            experiments,
+            scale,
+            tuple(fmt),
+            on_figure=lambda stem: console.print(f"[dim]drawing {stem}[/dim]"),
+        )
+    except (SpecError, StoreError, ValueError) as err:
+        console.print(f"[red]error:[/red] {err}")
+        raise typer.Exit(2) from None
+    for line in made.missing:
+        console.print(f"[yellow]missing:[/yellow] {line}")
+    for stem, why in made.missing_figures.items():
+        console.print(f"[yellow]not drawn:[/yellow] {stem}: {why}")
+    table = Table(title="the paper's claims")
+    for col in ("#", "experiment", "verdict", "why"):
+        table.add_column(col)
+    colours = {"supported": "green", "not supported": "red", "inconclusive": "yellow"}
+    for c in made.claims:
+        v = str(c.verdict)
+        table.add_row(str(c.number), c.experiment, f"[{colours[v]}]{v}[/]", c.reason)
+    console.print(table)
+    n = sum(len(p) for p in made.figures.values())
+    console.print(
+        f"wrote {len(made.figures)} figures ({n} files) and {made.documents[0].name}, "
+        f"{made.documents[1].name} to {target}"
+    )
+
+
 @bench_app.command("train")
 def bench_train(
     algorithm: Annotated[

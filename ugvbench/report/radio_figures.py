@@ -18,13 +18,11 @@ them: :func:`grid_axis`, :func:`sir_grid`, :func:`serving_cell_grid`, :func:`bs_
 
 from __future__ import annotations
 
-import string
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from matplotlib.axes import Axes
 from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -32,6 +30,14 @@ from matplotlib.patches import Circle, Rectangle
 
 from ugvbench.env import CommNavConfig, CommNavCore, scenario_config
 from ugvbench.env.radio import RadioModel
+from ugvbench.report.arena import (
+    arena_axes,
+    draw_circles,
+    draw_sites,
+    legend_marker,
+    num,
+    panel_label,
+)
 from ugvbench.report.style import PALETTE, check_formats, new_figure, save_figure, style_context
 
 __all__ = [
@@ -167,61 +173,6 @@ def scenario_layout(config: CommNavConfig | None = None, seed: int = 0) -> Scena
     )
 
 
-# --- drawing helpers -------------------------------------------------------------------------
-def _circles(ax: Axes, centres: np.ndarray, radius: float, color: str, zorder: float) -> None:
-    for x, y in np.asarray(centres).reshape(-1, 2):
-        ax.add_patch(
-            Circle(
-                (x, y), radius, facecolor=color, edgecolor=PALETTE["edge"], lw=0.7, zorder=zorder
-            )
-        )
-
-
-def _sites(ax: Axes, sites: np.ndarray, size: float = 11.0) -> None:
-    ax.plot(
-        sites[:, 0],
-        sites[:, 1],
-        ls="none",
-        marker="*",
-        ms=size,
-        mfc=PALETTE["site"],
-        mec=PALETTE["edge"],
-        mew=0.7,
-        zorder=6,
-    )
-
-
-def _arena_axes(ax: Axes, half: float, margin: float = 0.0) -> None:
-    lim = half + margin
-    ax.set_xlim(-lim, lim)
-    ax.set_ylim(-lim, lim)
-    ax.set_aspect("equal")
-    ticks = np.linspace(-half, half, 5)
-    ax.set_xticks(ticks)
-    ax.set_yticks(ticks)
-    ax.set_xticklabels([_num(t, "g") for t in ticks])
-    ax.set_yticklabels([_num(t, "g") for t in ticks])
-
-
-def _num(value: float, spec: str = ".2f") -> str:
-    """``value`` formatted with a true minus sign and no negative zero."""
-    text = format(float(value), spec)
-    if float(text) == 0.0:
-        text = text.lstrip("-")
-    return text.replace("-", "\u2212")
-
-
-def _marker(color: str, marker: str = "o", size: float = 7.0, label: str = "") -> Line2D:
-    return Line2D(
-        [], [], ls="none", marker=marker, ms=size, mfc=color, mec="0.4", mew=0.5, label=label
-    )
-
-
-def _panel_label(k: int) -> str:
-    letters = string.ascii_lowercase
-    return letters[k] if k < len(letters) else f"{letters[k // 26 - 1]}{letters[k % 26]}"
-
-
 # --- Fig. 2 ----------------------------------------------------------------------------------
 def plot_radio_map(
     config: CommNavConfig | None = None,
@@ -307,17 +258,17 @@ def plot_radio_map(
                     ls=":",
                     zorder=3,
                 )
-            _sites(ax, fixed, size=9.0)
-            _circles(ax, layout.obstacles, cfg.obstacle_radius, PALETTE["obstacle"], 4)
-            _circles(ax, layout.targets, cfg.target_radius, PALETTE["target"], 4)
-            _circles(ax, layout.ugvs, cfg.ugv_radius, PALETTE["ugv"], 5)
-            _circles(ax, path[k], cfg.bs_radius, PALETTE["mobile_bs"], 5)
+            draw_sites(ax, fixed, size=9.0)
+            draw_circles(ax, layout.obstacles, cfg.obstacle_radius, PALETTE["obstacle"], 4)
+            draw_circles(ax, layout.targets, cfg.target_radius, PALETTE["target"], 4)
+            draw_circles(ax, layout.ugvs, cfg.ugv_radius, PALETTE["ugv"], 5)
+            draw_circles(ax, path[k], cfg.bs_radius, PALETTE["mobile_bs"], 5)
             ax.add_patch(
                 Rectangle((-half, -half), 2 * half, 2 * half, fill=False, lw=0.8, zorder=2)
             )
-            _arena_axes(ax, half)
+            arena_axes(ax, half)
             bs = path[k, 0]
-            ax.set_title(f"({_panel_label(k)}) step {k}: BS ({_num(bs[0])}, {_num(bs[1])})", pad=3)
+            ax.set_title(f"({panel_label(k)}) step {k}: BS ({num(bs[0])}, {num(bs[1])})", pad=3)
             if k % ncols == 0:
                 ax.set_ylabel("y (km)")
             if k // ncols == nrows - 1 or k + ncols >= t:
@@ -335,12 +286,12 @@ def plot_radio_map(
         )
         cbar.set_label("SIR (dB)")
         handles = [
-            _marker(PALETTE["ugv"], label="UGV"),
-            _marker(PALETTE["mobile_bs"], label="mobile BS"),
+            legend_marker(PALETTE["ugv"], label="UGV"),
+            legend_marker(PALETTE["mobile_bs"], label="mobile BS"),
             Line2D([], [], color=PALETTE["mobile_bs"], ls=":", lw=1.0, label="BS path"),
-            _marker(PALETTE["obstacle"], size=9.0, label="obstacle"),
-            _marker(PALETTE["target"], label="target"),
-            _marker(PALETTE["site"], marker="*", size=10.0, label="fixed site"),
+            legend_marker(PALETTE["obstacle"], size=9.0, label="obstacle"),
+            legend_marker(PALETTE["target"], label="target"),
+            legend_marker(PALETTE["site"], marker="*", size=10.0, label="fixed site"),
             Line2D([], [], color="k", ls="--", lw=0.6, label=f"{cfg.outage_db:g} dB (outage)"),
         ]
         fig.legend(handles=handles, loc="outside lower center", ncols=len(handles))
@@ -463,14 +414,14 @@ def plot_site_layout(
         if show_cells:
             for x, y in sites[len(bs) :]:
                 ax.add_patch(Circle((x, y), _MAST_MASK_KM, fc="white", ec="none", zorder=3))
-        _circles(ax, bs, cfg.bs_radius, PALETTE["mobile_bs"], 5)
-        _sites(ax, sites, size=14.0)
-        _arena_axes(ax, half, margin=0.04 * half)
+        draw_circles(ax, bs, cfg.bs_radius, PALETTE["mobile_bs"], 5)
+        draw_sites(ax, sites, size=14.0)
+        arena_axes(ax, half, margin=0.04 * half)
         ax.set_xlabel("x (km)")
         ax.set_ylabel("y (km)")
         handles = [
-            _marker(PALETTE["site"], marker="*", size=12.0, label="site (index)"),
-            _marker(PALETTE["mobile_bs"], size=8.0, label="mobile BS vehicle (site 0)"),
+            legend_marker(PALETTE["site"], marker="*", size=12.0, label="site (index)"),
+            legend_marker(PALETTE["mobile_bs"], size=8.0, label="mobile BS vehicle (site 0)"),
             Line2D(
                 [],
                 [],

@@ -7,6 +7,8 @@
   resample draws, within every task, as many runs as that task has.
 - :func:`probability_of_improvement`: P(X > Y) + P(X = Y) / 2 for a run of method X against one
   of method Y (the Mann-Whitney U statistic over all pairs), with its bootstrap interval.
+- :func:`bootstrap_band`: the statistic and its pointwise interval along a curve (runs x
+  points), one vectorised bootstrap for the whole curve (the confidence bands of the figures).
 
 Every bootstrap is seeded, so a report made twice from the same results is the same.
 """
@@ -19,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-__all__ = ["Interval", "bootstrap_ci", "iqm", "probability_of_improvement"]
+__all__ = ["Interval", "bootstrap_band", "bootstrap_ci", "iqm", "probability_of_improvement"]
 
 #: Bootstrap resamples (rliable uses 2,000 for intervals, 2,000 for improvement).
 RESAMPLES = 2000
@@ -93,6 +95,37 @@ def bootstrap_ci(
     alpha = (1.0 - confidence) / 2
     low, high = np.quantile(draws, [alpha, 1.0 - alpha])
     return Interval(estimate, float(low), float(high), int(x.size))
+
+
+def bootstrap_band(
+    curves: np.ndarray,
+    statistic: Callable[..., np.ndarray] = iqm,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pointwise statistic over runs of ``curves`` (runs, points) and its percentile bootstrap
+    interval: (estimate, low, high), each shaped (points,). Runs are resampled whole, so every
+    point of one resample uses the same runs. With one run the band is the curve itself."""
+    x = np.asarray(curves, dtype=np.float64)
+    if x.ndim != 2 or x.shape[0] == 0:
+        raise ValueError(f"curves: expected (runs, points) with at least one run, got {x.shape}")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("curves: values must be finite")
+    estimate = np.asarray(statistic(x, axis=0), dtype=np.float64)
+    if x.shape[0] == 1:
+        return estimate, estimate.copy(), estimate.copy()
+    res = stats.bootstrap(
+        (x,),
+        statistic,
+        n_resamples=RESAMPLES,
+        confidence_level=confidence,
+        method="percentile",
+        random_state=np.random.default_rng(seed),
+        vectorized=True,
+        axis=0,
+    )
+    ci = res.confidence_interval
+    return estimate, np.asarray(ci.low, dtype=np.float64), np.asarray(ci.high, dtype=np.float64)
 
 
 def _poi(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:

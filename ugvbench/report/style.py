@@ -24,12 +24,15 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 __all__ = [
+    "METHODS",
     "PALETTE",
     "PNG_DPI",
     "SERIES",
     "STYLE",
     "apply_style",
     "check_formats",
+    "method_colour",
+    "method_label",
     "new_figure",
     "save_figure",
     "style_context",
@@ -60,6 +63,35 @@ SERIES: tuple[str, ...] = (
     "#F0E442",
     "#000000",
 )
+
+#: Every method's label and colour in the figures and tables (GA-MADDPG drawn on top, bold).
+METHODS: dict[str, tuple[str, str]] = {
+    "ga-maddpg": ("GA-MADDPG", "#D62728"),
+    "maddpg": ("MADDPG", "#1F77B4"),
+    "r-maddpg": ("R-MADDPG", "#17BECF"),
+    "mappo": ("MAPPO", "#2CA02C"),
+    "rmappo": ("RMAPPO", "#98C379"),
+    "mqmix": ("MQMIX", "#9467BD"),
+    "masac": ("MASAC", "#FF7F0E"),
+    "mad3pg": ("MAD3PG", "#8C564B"),
+    "matd3": ("MATD3", "#E377C2"),
+    "rmatd3": ("RMATD3", "#7F7F7F"),
+    "random": ("random", "#BCBD22"),
+    "mobile-bs": ("mobile BS", PALETTE["mobile_bs"]),
+    "fixed-bs": ("fixed BS", PALETTE["site"]),
+}
+
+
+def method_label(name: str) -> str:
+    """The display name of a method (or ablation variant); unknown names as they are."""
+    return METHODS.get(name, (name, ""))[0]
+
+
+def method_colour(name: str, fallback: int = 0) -> str:
+    """The colour of a method; an unknown one takes ``SERIES[fallback]``."""
+    colour = METHODS.get(name, ("", ""))[1]
+    return colour or SERIES[fallback % len(SERIES)]
+
 
 #: The house style: small serif-free type sized for a two-column paper, vector-friendly fonts.
 STYLE: dict[str, Any] = {

@@ -1,0 +1,212 @@
+"""``ugvbench report``: every figure and the claims table, from the stored results alone.
+
+:func:`make_report` loads the complete runs of the requested experiments (one scale), draws
+the environment's figures (Fig. 2, 4) and every result figure that has data (Fig. 5-11 and the
+``extra-`` ones), checks the paper's claims, and writes ``report.md`` (images linked) and
+``report.html`` (images embedded) that say what they were made from and what is missing.
+Nothing is trained; bootstrap draws are seeded, so the same results give the same report.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ugvbench.experiment.run_files import atomic_write
+from ugvbench.experiment.spec import experiment_names
+from ugvbench.report.claims import VERDICT_RULE, ClaimResult, check_claims
+from ugvbench.report.document import Bullets, Document, Heading, Image, Paragraph, Table
+from ugvbench.report.figures import FIGURES, MissingData
+from ugvbench.report.radio_figures import FIG_RADIO_MAP, FIG_SITE_LAYOUT, write_radio_figures
+from ugvbench.report.results import ExperimentResults, Results, load_results
+from ugvbench.report.style import check_formats, method_label, save_figure
+
+__all__ = ["ReportOutput", "make_report"]
+
+ENVIRONMENT_FIGURES = [
+    (
+        FIG_RADIO_MAP,
+        "Fig. 2: radio map as the mobile BS moves",
+        "Fig. 2 analogue: mean SIR (eq. 1-4, no fading) over the arena while the mobile BS "
+        "moves from the centre to (0.6, -0.6); drawn from the environment, no runs.",
+    ),
+    (
+        FIG_SITE_LAYOUT,
+        "Fig. 4: site layout",
+        "Fig. 4 analogue: the seven three-sector sites, their boresights and serving-cell "
+        "regions; drawn from the environment, no runs.",
+    ),
+]
+
+
+@dataclass
+class ReportOutput:
+    """What a report wrote and what it lacked."""
+
+    out: Path
+    figures: dict[str, list[Path]] = field(default_factory=dict)
+    missing_figures: dict[str, str] = field(default_factory=dict)
+    missing: list[str] = field(default_factory=list)
+    claims: list[ClaimResult] = field(default_factory=list)
+    documents: list[Path] = field(default_factory=list)
+
+
+def _seeds(res: ExperimentResults) -> str:
+    counts = sorted(set(res.seeds().values()))
+    if not counts:
+        return "0"
+    return str(counts[0]) if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
+
+
+def _made_from(results: Results) -> list[Table | Bullets | Paragraph]:
+    rows = []
+    manifests = []
+    for name, res in results.experiments.items():
+        manifests += res.manifests
+        others = ", ".join(f"{n} at {s}" for s, n in sorted(res.other_scales.items()))
+        rows.append(
+            [
+                name,
+                res.scale or "-",
+                str(len(res.manifests)),
+                ", ".join(method_label(m) for m in res.methods()) or "-",
+                _seeds(res),
+                str(res.budget()) if res.available else "-",
+                str(len(res.failed)),
+                others or "-",
+            ]
+        )
+    table = Table(
+        [
+            "experiment",
+            "scale",
+            "complete runs",
+            "methods",
+            "seeds per method",
+            "episodes per run",
+            "failed runs",
+            "other scales (not used)",
+        ],
+        rows,
+    )
+
+    def values(key: Callable[[dict], object]) -> str:
+        found = sorted({str(key(m)) for m in manifests})
+        return ", ".join(found) if found else "-"
+
+    versions = Bullets(
+        [
+            f"ugvbench: {values(lambda m: m['versions']['ugvbench'])}",
+            f"torch: {values(lambda m: m['versions']['torch'])}; numpy: "
+            f"{values(lambda m: m['versions']['numpy'])}; python: "
+            f"{values(lambda m: m['versions']['python'])}",
+            f"git commits: {values(lambda m: m.get('git_commit'))}",
+            f"hosts: {values(lambda m: m.get('host'))}",
+            "runs ended between "
+            + (
+                f"{min(str(m['ended']) for m in manifests)[:19]} and "
+                f"{max(str(m['ended']) for m in manifests)[:19]} (UTC)"
+                if manifests
+                else "-"
+            ),
+        ]
+    )
+    return [
+        Paragraph(f"Results folder: {results.root}. Only complete runs are used."),
+        table,
+        versions,
+    ]
+
+
+def _claims_blocks(claims: list[ClaimResult]) -> list[Heading | Paragraph | Table | Bullets]:
+    table = Table(
+        ["#", "experiment", "the paper says", "the stored results give", "verdict", "why"],
+        [
+            [str(c.number), c.experiment, c.paper, c.result, str(c.verdict), c.reason]
+            for c in claims
+        ],
+    )
+    blocks: list[Heading | Paragraph | Table | Bullets] = [
+        Paragraph(f"Verdict rule. {VERDICT_RULE}"),
+        table,
+        Heading("Claim details", 3),
+    ]
+    for c in claims:
+        items = [f"{p.what}: {p.verdict} ({p.numbers})" for p in c.parts]
+        blocks += [
+            Paragraph(f"Claim {c.number} ({c.verdict}): {c.paper}."),
+            Bullets(items or ["-"]),
+        ]
+    return blocks
+
+
+def _report_experiments(experiments: Sequence[str] | None) -> list[str]:
+    return list(experiments) if experiments else experiment_names()
+
+
+def make_report(
+    results_dir: Path,
+    out: Path,
+    experiments: Sequence[str] | None = None,
+    scale: str | None = None,
+    formats: Sequence[str] = ("png", "pdf"),
+    on_figure: Callable[[str], None] | None = None,
+) -> ReportOutput:
+    """Write every figure, ``report.md`` and ``report.html`` into ``out``.
+
+    ``experiments``: by default every spec in ``experiments/``; ``scale``: by default the
+    largest scale stored per experiment; ``on_figure(stem)`` is called before each figure.
+    """
+    fmts = check_formats(formats)
+    if "png" not in fmts:
+        fmts = ("png", *fmts)  # the documents show PNGs
+    results = load_results(Path(results_dir), _report_experiments(experiments), scale)
+    out = Path(out)
+    report = ReportOutput(out=out, missing=results.missing())
+
+    doc = Document()
+    doc.add(Heading("ugvbench report: GA-MADDPG and nine baselines, reproduced", 1))
+    doc.add(
+        Paragraph(
+            "Made by ugvbench report from stored results alone (no training). Figures are "
+            "named after the paper's figure numbers; extra- figures go beyond the paper."
+        )
+    )
+    doc.add(Heading("What this report was made from"), *_made_from(results))
+    doc.add(Heading("Missing"))
+    doc.add(Bullets(report.missing) if report.missing else Paragraph("Nothing is missing."))
+
+    report.claims = check_claims(results)
+    doc.add(Heading("The paper's claims"), *_claims_blocks(report.claims))
+
+    doc.add(Heading("Figures"))
+    if on_figure is not None:
+        on_figure("fig02/fig04 (environment)")
+    paths = write_radio_figures(out, formats=fmts)
+    for stem, title, caption in ENVIRONMENT_FIGURES:
+        report.figures[stem] = [p for p in paths if p.stem == stem]
+        doc.add(Heading(title, 3), _image(stem, title, caption, fmts))
+    for entry in FIGURES:
+        if on_figure is not None:
+            on_figure(entry.stem)
+        try:
+            drawing = entry.draw(results)
+        except MissingData as err:
+            report.missing_figures[entry.stem] = str(err)
+            doc.add(Heading(entry.title, 3), Paragraph(f"Not drawn: {err}."))
+            continue
+        report.figures[entry.stem] = save_figure(drawing.figure, out, entry.stem, fmts)
+        doc.add(Heading(entry.title, 3), _image(entry.stem, entry.title, drawing.caption, fmts))
+
+    md = doc.to_markdown()
+    page = doc.to_html(out, "ugvbench report")
+    report.documents = [
+        atomic_write(out / "report.md", lambda p: p.write_text(md)),
+        atomic_write(out / "report.html", lambda p: p.write_text(page)),
+    ]
+    return report
+
+
+def _image(stem: str, title: str, caption: str, fmts: Sequence[str]) -> Image:
+    return Image(title, f"{stem}.png", caption, [f"{stem}.{f}" for f in fmts if f != "png"])

@@ -1,0 +1,441 @@
+"""The paper's result figures (Fig. 5-11) and two beyond it, one function per figure.
+
+Each function takes the loaded :class:`~ugvbench.report.results.Results` and returns a
+:class:`Drawing` (the figure and its caption), or raises :class:`MissingData` saying what it
+lacks. Curves are the interquartile mean (IQM) across seeds of a trailing mean, with a shaded
+95% bootstrap band (:mod:`ugvbench.report.curves`); the caption states the window and seeds.
+:data:`FIGURES` lists them all, in the report's order, with the file stem of each.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Rectangle
+
+from ugvbench.env.radio import RadioModel
+from ugvbench.report.arena import arena_axes, draw_circles, draw_sites, legend_marker, panel_label
+from ugvbench.report.curves import Curve, curves
+from ugvbench.report.radio_figures import sir_grid
+from ugvbench.report.results import ExperimentResults, Results
+from ugvbench.report.scores import final_scores, intervals
+from ugvbench.report.stats import probability_of_improvement
+from ugvbench.report.style import PALETTE, method_colour, method_label, new_figure, style_context
+
+__all__ = ["FIGURES", "Drawing", "FigureEntry", "MissingData"]
+
+METRIC_LABELS = {
+    "return": "return per episode",
+    "comm_return": "communication return",
+    "collisions": "collisions per episode",
+    "outside": "outside times per episode",
+    "critic_loss": "critic loss",
+}
+
+
+class MissingData(LookupError):
+    """A figure has nothing to draw; the message says what is missing."""
+
+
+@dataclass
+class Drawing:
+    """A drawn figure and its caption."""
+
+    figure: Figure
+    caption: str
+
+
+@dataclass(frozen=True)
+class FigureEntry:
+    """One figure of the report: file stem, title and the function that draws it."""
+
+    stem: str
+    title: str
+    draw: Callable[[Results], Drawing]
+
+
+# --- helpers -------------------------------------------------------------------------------
+def _need(results: Results, name: str) -> ExperimentResults:
+    res = results.get(name)
+    if res is None:
+        raise MissingData(f"experiment {name} has no complete run")
+    return res
+
+
+def _band(ax: Axes, c: Curve, colour: str, label: str, bold: bool = False) -> None:
+    ax.fill_between(c.x, c.low, c.high, color=colour, alpha=0.18, lw=0, zorder=2 + bold)
+    ax.plot(c.x, c.estimate, color=colour, lw=2.0 if bold else 1.2, label=label, zorder=3 + bold)
+
+
+def _seeds_text(cs: Sequence[Curve]) -> str:
+    runs = sorted({c.runs for c in cs})
+    n = str(runs[0]) if len(runs) == 1 else f"{runs[0]}-{runs[-1]}"
+    return f"{n} seed{'s' if runs[-1] > 1 else ''}"
+
+
+def _band_text(cs: Sequence[Curve], unit: str) -> str:
+    windows = sorted({c.window for c in cs})
+    w = "/".join(map(str, windows))
+    return (
+        f"Lines: IQM across {_seeds_text(cs)} of a trailing mean over {w} {unit}; bands: 95% "
+        "percentile bootstrap interval across seeds (none with one seed)."
+    )
+
+
+def _method_curves(
+    res: ExperimentResults, metric: str, methods: Sequence[str], variant: str | None = None
+) -> list[Curve]:
+    ep = res.episodes if variant is None else res.episodes[res.episodes.scenario == variant]
+    return curves(ep, "algorithm", methods, "episode", metric)
+
+
+def _comparison(res: ExperimentResults, metric: str, title: str) -> Drawing:
+    methods = res.methods()
+    cs = _method_curves(res, metric, methods)
+    if not cs:
+        raise MissingData(f"{res.name}: no training episodes")
+    with style_context():
+        fig = new_figure(figsize=(6.4, 3.4), layout="constrained")
+        ax = fig.subplots()
+        for k, c in enumerate(cs):
+            _band(ax, c, method_colour(c.label, k), method_label(c.label), c.label == "ga-maddpg")
+        ax.set_xlabel("episode")
+        ax.set_ylabel(METRIC_LABELS[metric])
+        ax.set_title(title)
+        ax.grid(alpha=0.3, lw=0.5)
+        fig.legend(loc="outside right center")
+    caption = f"{title}, {res.name} at the {res.scale} scale. {_band_text(cs, 'episodes')}"
+    return Drawing(fig, caption)
+
+
+# --- Fig. 5 ----------------------------------------------------------------------------------
+def fig05_training_metrics(results: Results) -> Drawing:
+    """Fig. 5: GA-MADDPG's communication return, collisions and outside times over training."""
+    res = _need(results, "main-comparison")
+    ep = res.episodes[res.episodes.algorithm == "ga-maddpg"]
+    if ep.empty:
+        raise MissingData("main-comparison: no GA-MADDPG run")
+    metrics = ("comm_return", "collisions", "outside")
+    with style_context():
+        fig = new_figure(figsize=(9.0, 2.7), layout="constrained")
+        axes = fig.subplots(1, 3)
+        drawn = []
+        for k, (ax, metric) in enumerate(zip(axes, metrics, strict=True)):
+            (c,) = curves(ep, "algorithm", ["ga-maddpg"], "episode", metric)
+            drawn.append(c)
+            _band(ax, c, method_colour("ga-maddpg"), "GA-MADDPG")
+            ax.set_title(f"({panel_label(k)}) {METRIC_LABELS[metric]}")
+            ax.set_xlabel("episode")
+            ax.grid(alpha=0.3, lw=0.5)
+    caption = (
+        "Fig. 5 analogue: GA-MADDPG's (a) communication return, (b) collisions and (c) outside "
+        f"times per training episode, main-comparison at the {res.scale} scale. "
+        + _band_text(drawn, "episodes")
+    )
+    return Drawing(fig, caption)
+
+
+# --- Fig. 6, 9, 10 -----------------------------------------------------------------------------
+def fig06_return(results: Results) -> Drawing:
+    """Fig. 6: return over episodes of every method of the main comparison."""
+    return _comparison(_need(results, "main-comparison"), "return", "Return of all methods")
+
+
+def fig09_generalisation_1(results: Results) -> Drawing:
+    """Fig. 9: return over episodes in generalisation environment 1 (4 UGVs, 7 obstacles)."""
+    res = _need(results, "generalisation-1")
+    return _comparison(res, "return", "Generalisation 1: 4 UGVs, 7 obstacles")
+
+
+def fig10_generalisation_2(results: Results) -> Drawing:
+    """Fig. 10: return over episodes in generalisation environment 2 (2 UGVs, 3 obstacles)."""
+    res = _need(results, "generalisation-2")
+    return _comparison(res, "return", "Generalisation 2: 2 UGVs, 3 obstacles")
+
+
+# --- Fig. 7 ----------------------------------------------------------------------------------
+def fig07_critic_loss(results: Results) -> Drawing:
+    """Fig. 7: critic loss over updates, GA-MADDPG per agent and every method."""
+    res = _need(results, "main-comparison")
+    up = res.updates.dropna(subset=["critic_loss"])
+    if up.empty:
+        raise MissingData("main-comparison: no gradient step recorded")
+    ga = up[up.algorithm == "ga-maddpg"]
+    agents = sorted(ga.agent.unique())
+    per_agent = curves(ga, "agent", agents, "update", "critic_loss")
+    methods = [m for m in res.methods() if m in set(up.algorithm)]
+    per_method = curves(up, "algorithm", methods, "update", "critic_loss")
+    with style_context():
+        fig = new_figure(figsize=(9.0, 3.2), layout="constrained")
+        left, right = fig.subplots(1, 2)
+        n_ugvs = len(agents) - 1
+        for k, c in enumerate(per_agent):
+            name = f"UGV {c.label}" if int(c.label) < n_ugvs else "mobile BS"
+            _band(left, c, f"C{k}", name)
+        left.set_title("(a) GA-MADDPG, per agent")
+        left.legend()
+        for k, c in enumerate(per_method):
+            _band(
+                right, c, method_colour(c.label, k), method_label(c.label), c.label == "ga-maddpg"
+            )
+        right.set_title("(b) every method (mean over agents)")
+        if all((c.low > 0).all() for c in per_method):
+            right.set_yscale("log")
+        for ax in (left, right):
+            ax.set_xlabel("gradient step")
+            ax.set_ylabel("critic loss")
+            ax.grid(alpha=0.3, lw=0.5)
+        fig.legend(*right.get_legend_handles_labels(), loc="outside right center")
+    drawn = per_agent + per_method
+    caption = (
+        "Fig. 7 analogue: the critic (TD) loss of eq. 21 over gradient steps, main-comparison at "
+        f"the {res.scale} scale; (a) GA-MADDPG's agents, (b) each method's mean over agents "
+        "(MAPPO/RMAPPO: value loss; MQMIX: the mixer's TD loss). "
+        + _band_text(drawn, "gradient steps")
+    )
+    return Drawing(fig, caption)
+
+
+# --- Fig. 8 ----------------------------------------------------------------------------------
+def fig08_paths(results: Results) -> Drawing:
+    """Fig. 8: UGV paths of the final GA-MADDPG policy over the radio map."""
+    res = _need(results, "main-comparison")
+    tr = res.trajectories[res.trajectories.algorithm == "ga-maddpg"]
+    if tr.empty:
+        raise MissingData("main-comparison: no GA-MADDPG trajectories")
+    run = tr.sort_values("seed").run_id.iloc[0]
+    tr = tr[tr.run_id == run]
+    seed = int(tr.seed.iloc[0])
+    cfg = res.env_config(run)
+    ev = res.evals[res.evals.run_id == run]
+    final = ev[ev.eval_round == ev.eval_round.max()].set_index("eval_episode")["return"]
+    episodes = sorted(tr.eval_episode.unique())
+    half = cfg.arena_half
+    sites = RadioModel(cfg).fixed_sites
+    n = 120
+    ncols = min(2, len(episodes))
+    nrows = -(-len(episodes) // ncols)
+    with style_context():
+        fig = new_figure(figsize=(3.3 * ncols + 0.8, 3.2 * nrows + 0.4), layout="constrained")
+        axes = fig.subplots(nrows, ncols, squeeze=False)
+        image = None
+        for k, ax in enumerate(axes.flat):
+            if k >= len(episodes):
+                ax.set_axis_off()
+                continue
+            e = tr[tr.eval_episode == episodes[k]]
+            bs = _paths(e, "bs")
+            image = ax.imshow(
+                sir_grid(bs[:, -1] if cfg.n_bs else (0.0, 0.0), n, cfg),
+                extent=(-half, half, -half, half),
+                origin="lower",
+                cmap="RdBu_r",
+                vmin=cfg.sir_clip_low_db,
+                vmax=cfg.sir_clip_high_db,
+                alpha=0.55,
+                interpolation="bilinear",
+                zorder=0,
+            )
+            draw_sites(ax, sites, size=8.0)
+            static = e[e.step == 0]
+            draw_circles(
+                ax,
+                static[static.entity == "obstacle"][["x", "y"]].to_numpy(),
+                cfg.obstacle_radius,
+                PALETTE["obstacle"],
+                4,
+            )
+            draw_circles(
+                ax,
+                static[static.entity == "target"][["x", "y"]].to_numpy(),
+                cfg.target_radius,
+                PALETTE["target"],
+                4,
+            )
+            for path in _paths(e, "ugv"):
+                ax.plot(path[:, 0], path[:, 1], color=PALETTE["ugv"], lw=1.2, zorder=5)
+                ax.plot(*path[0], "o", ms=4, mfc="white", mec=PALETTE["ugv"], zorder=6)
+                draw_circles(ax, path[-1:], cfg.ugv_radius, PALETTE["ugv"], 6)
+            for path in bs:
+                ax.plot(
+                    path[:, 0], path[:, 1], color=PALETTE["mobile_bs"], lw=1.2, ls=":", zorder=5
+                )
+                draw_circles(ax, path[-1:], cfg.bs_radius, PALETTE["mobile_bs"], 6)
+            ax.add_patch(Rectangle((-half, -half), 2 * half, 2 * half, fill=False, lw=0.8))
+            arena_axes(ax, half)
+            ret = final.get(episodes[k], np.nan)
+            ax.set_title(f"({panel_label(k)}) evaluation episode {episodes[k]}: return {ret:.1f}")
+        assert image is not None
+        fig.colorbar(image, ax=axes, location="right", shrink=0.8, label="mean SIR (dB)")
+        handles = [
+            Line2D([], [], color=PALETTE["ugv"], lw=1.2, label="UGV path (o start)"),
+            Line2D([], [], color=PALETTE["mobile_bs"], lw=1.2, ls=":", label="mobile BS path"),
+            legend_marker(PALETTE["obstacle"], size=8.0, label="obstacle"),
+            legend_marker(PALETTE["target"], label="target"),
+            legend_marker(PALETTE["site"], marker="*", size=9.0, label="fixed site"),
+        ]
+        fig.legend(handles=handles, loc="outside lower center", ncols=len(handles))
+    caption = (
+        f"Fig. 8 analogue: paths of the final GA-MADDPG policy (seed {seed}, run {run}), "
+        "deterministic evaluation episodes on the evaluation seeds shared by every run, "
+        f"main-comparison at the {res.scale} scale. Background: mean SIR (eq. 1-4, no fading) "
+        "with the mobile BS at its final position."
+    )
+    return Drawing(fig, caption)
+
+
+def _paths(episode: pd.DataFrame, entity: str) -> np.ndarray:
+    """(N, T, 2) paths of one episode's entities of a kind, by index and step."""
+    e = episode[episode.entity == entity].sort_values(["index", "step"])
+    if e.empty:
+        return np.zeros((0, 0, 2))
+    n = e["index"].nunique()
+    return e[["x", "y"]].to_numpy().reshape(n, -1, 2)
+
+
+# --- Fig. 11 ---------------------------------------------------------------------------------
+def fig11_mobile_vs_fixed(results: Results) -> Drawing:
+    """Fig. 11: GA-MADDPG's communication return with the mobile versus the fixed BS."""
+    res = _need(results, "mobile-vs-fixed-bs")
+    variants = [v for v in res.expected_variants if v in set(res.episodes.scenario)]
+    cs = curves(res.episodes, "scenario", variants, "episode", "comm_return")
+    if not cs:
+        raise MissingData("mobile-vs-fixed-bs: no training episodes")
+    with style_context():
+        fig = new_figure(figsize=(5.2, 3.2), layout="constrained")
+        ax = fig.subplots()
+        for k, c in enumerate(cs):
+            _band(ax, c, method_colour(c.label, k), method_label(c.label))
+        ax.set_xlabel("episode")
+        ax.set_ylabel(METRIC_LABELS["comm_return"])
+        ax.set_title("GA-MADDPG: mobile versus fixed BS")
+        ax.grid(alpha=0.3, lw=0.5)
+        ax.legend()
+    caption = (
+        "Fig. 11 analogue: GA-MADDPG's communication return with the mobile BS and with the "
+        f"BS fixed at its start, at the {res.scale} scale. " + _band_text(cs, "episodes")
+    )
+    return Drawing(fig, caption)
+
+
+# --- beyond the paper ------------------------------------------------------------------------
+HYPERPARAMETERS = {
+    "hp_actor_lr": ("actor learning rate", True),
+    "hp_critic_lr": ("critic learning rate", True),
+    "hp_tau": ("tau (target update)", True),
+    "hp_batch_size": ("batch size", False),
+    "hp_noise_std": ("exploration noise std", False),
+}
+
+
+def extra_ga_hyperparameters(results: Results) -> Drawing:
+    """GA-MADDPG's genome in force over training, one line per seed."""
+    res = _need(results, "main-comparison")
+    ep = res.episodes[res.episodes.algorithm == "ga-maddpg"]
+    if ep.empty:
+        raise MissingData("main-comparison: no GA-MADDPG run")
+    with style_context():
+        fig = new_figure(figsize=(10.0, 2.5), layout="constrained")
+        axes = fig.subplots(1, len(HYPERPARAMETERS))
+        for k, (ax, (col, (label, log))) in enumerate(
+            zip(axes, HYPERPARAMETERS.items(), strict=True)
+        ):
+            for s, (seed, g) in enumerate(ep.sort_values("episode").groupby("seed")):
+                values = g[col].to_numpy()
+                change = np.r_[True, values[1:] != values[:-1]]
+                change[-1] = True  # keep the change points and the end: a light step line
+                ax.step(
+                    g.episode.to_numpy()[change],
+                    values[change],
+                    where="post",
+                    color=f"C{s}",
+                    lw=1.0,
+                    label=f"seed {seed}",
+                )
+            if log:
+                ax.set_yscale("log")
+            ax.set_title(f"({panel_label(k)}) {label}")
+            ax.set_xlabel("episode")
+            ax.grid(alpha=0.3, lw=0.5)
+        fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right center")
+    caption = (
+        "GA-MADDPG's hyperparameters in force over training (the active genome of SPEC 8, one "
+        f"line per seed), main-comparison at the {res.scale} scale; a new genome may take over "
+        "every update_population_rate episodes."
+    )
+    return Drawing(fig, caption)
+
+
+COMPARISONS = ("main-comparison", "generalisation-1", "generalisation-2")
+
+
+def extra_final_performance(results: Results) -> Drawing:
+    """Final evaluation return: IQM with 95% intervals, and P(GA-MADDPG > baseline)."""
+    present = [results.get(n) for n in COMPARISONS]
+    exps = [r for r in present if r is not None and not r.evals.empty]
+    if not exps:
+        raise MissingData("no evaluation of main-comparison or either generalisation")
+    with style_context():
+        fig = new_figure(figsize=(8.4, 2.4 * len(exps) + 0.4), layout="constrained")
+        axes = fig.subplots(len(exps), 2, squeeze=False)
+        for row, res in enumerate(exps):
+            scores = final_scores(res.evals)
+            ivs = intervals(scores)
+            names = sorted(ivs, key=lambda m: ivs[m].estimate)
+            left, right = axes[row]
+            for y, m in enumerate(names):
+                i = ivs[m]
+                left.plot([i.low, i.high], [y, y], color=method_colour(m, y), lw=5, alpha=0.45)
+                left.plot([i.estimate], [y], "|", color="k", ms=12, mew=1.5)
+            left.set_yticks(range(len(names)), [method_label(m) for m in names])
+            left.set_xlabel("final evaluation return (IQM, 95% CI)")
+            left.set_title(f"({panel_label(2 * row)}) {res.name}")
+            base = scores[scores.algorithm == "ga-maddpg"]["score"].to_numpy()
+            rivals = [m for m in names if m != "ga-maddpg"]
+            if base.size and rivals:
+                for y, m in enumerate(rivals):
+                    other = scores[scores.algorithm == m]["score"].to_numpy()
+                    p = probability_of_improvement(base, other)
+                    right.plot([p.low, p.high], [y, y], color=method_colour(m, y), lw=5, alpha=0.45)
+                    right.plot([p.estimate], [y], "|", color="k", ms=12, mew=1.5)
+                right.set_yticks(range(len(rivals)), [method_label(m) for m in rivals])
+                right.axvline(0.5, color="0.4", ls="--", lw=0.8)
+                right.set_xlim(-0.02, 1.02)
+            else:
+                right.text(0.5, 0.5, "no GA-MADDPG run", ha="center", transform=right.transAxes)
+            right.set_xlabel("P(GA-MADDPG > method), 95% CI")
+            right.set_title(f"({panel_label(2 * row + 1)}) probability of improvement")
+            for ax in (left, right):
+                ax.grid(alpha=0.3, lw=0.5, axis="x")
+    n = sorted({len(g) for _, g in final_scores(exps[0].evals).groupby("algorithm")})
+    caption = (
+        "Final performance in the manner of Agarwal et al. (2021): per method, the IQM over "
+        "seeds of the mean return of the last evaluation round (deterministic policies, shared "
+        "evaluation seeds), with a seeded 95% percentile bootstrap interval; right, the "
+        "probability that a GA-MADDPG run scores above a run of each baseline, with its "
+        f"bootstrap interval (0.5: no difference). Seeds per method: {'/'.join(map(str, n))}."
+    )
+    return Drawing(fig, caption)
+
+
+FIGURES: list[FigureEntry] = [
+    FigureEntry("fig05-training-metrics", "Fig. 5: evaluation indicators", fig05_training_metrics),
+    FigureEntry("fig06-return-all-methods", "Fig. 6: return of all methods", fig06_return),
+    FigureEntry("fig07-critic-loss", "Fig. 7: critic loss", fig07_critic_loss),
+    FigureEntry("fig08-ugv-paths", "Fig. 8: UGV paths of GA-MADDPG", fig08_paths),
+    FigureEntry("fig09-generalisation-1", "Fig. 9: generalisation 1", fig09_generalisation_1),
+    FigureEntry("fig10-generalisation-2", "Fig. 10: generalisation 2", fig10_generalisation_2),
+    FigureEntry(
+        "fig11-mobile-vs-fixed-bs", "Fig. 11: mobile versus fixed BS", fig11_mobile_vs_fixed
+    ),
+    FigureEntry(
+        "extra-ga-hyperparameters", "GA-MADDPG's hyperparameters", extra_ga_hyperparameters
+    ),
+    FigureEntry("extra-final-performance", "Final performance", extra_final_performance),
+]

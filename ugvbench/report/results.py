@@ -1,0 +1,187 @@
+"""Stored results, loaded for the report: the tables of complete runs and what they came from.
+
+The report reads the Parquet store only (it never trains, nor loads a learner): for each
+experiment the complete runs of one scale, their four tables, their manifests (versions,
+hosts, seeds) and what the experiment's spec expected but the folder lacks. A folder of another
+schema, an unreadable manifest or table of a complete run, or a table of foreign columns is a
+:class:`~ugvbench.experiment.store.StoreError` that names the file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from ugvbench.env import CommNavConfig
+from ugvbench.experiment.spec import SCALES, SpecError, experiment_names, load_spec
+from ugvbench.experiment.store import TABLES, ExperimentStore
+
+__all__ = ["ExperimentResults", "Results", "load_results"]
+
+#: Scales from the largest down: without ``--scale`` the report takes the largest one stored.
+_BY_SIZE = ("paper", "small", "smoke")
+assert set(_BY_SIZE) == set(SCALES)
+
+
+@dataclass
+class ExperimentResults:
+    """The complete runs of one experiment at one scale."""
+
+    name: str
+    scale: str | None
+    tables: dict[str, pd.DataFrame]
+    manifests: list[dict[str, Any]]
+    expected_methods: list[str]
+    expected_variants: list[str]
+    failed: list[dict[str, Any]] = field(default_factory=list)
+    other_scales: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def available(self) -> bool:
+        """Whether any complete run is stored."""
+        return bool(self.manifests)
+
+    @property
+    def episodes(self) -> pd.DataFrame:
+        """One row per training episode."""
+        return self.tables["episodes"]
+
+    @property
+    def updates(self) -> pd.DataFrame:
+        """One row per gradient step and agent."""
+        return self.tables["updates"]
+
+    @property
+    def evals(self) -> pd.DataFrame:
+        """One row per evaluation episode."""
+        return self.tables["evals"]
+
+    @property
+    def trajectories(self) -> pd.DataFrame:
+        """Paths of the final evaluation's first episodes."""
+        return self.tables["trajectories"]
+
+    def seeds(self) -> dict[tuple[str, str], int]:
+        """Complete runs per (variant, method)."""
+        out: dict[tuple[str, str], int] = {}
+        for m in self.manifests:
+            key = (m["scenario"], m["algorithm"])
+            out[key] = out.get(key, 0) + 1
+        return out
+
+    def methods(self, variant: str | None = None) -> list[str]:
+        """Methods with a complete run, in the spec's order (then any others)."""
+        have = {a for (v, a) in self.seeds() if variant is None or v == variant}
+        ordered = [a for a in self.expected_methods if a in have]
+        return ordered + sorted(have - set(ordered))
+
+    def missing(self) -> list[str]:
+        """What the spec names but the folder lacks, one sentence each."""
+        if not self.available:
+            where = f" at scale {self.scale}" if self.scale else ""
+            return [f"{self.name}: no complete run stored{where}"]
+        have = self.seeds()
+        out = []
+        for v in self.expected_variants:
+            lacking = [a for a in self.expected_methods if (v, a) not in have]
+            if lacking:
+                out.append(f"{self.name} ({v}): no complete run of {', '.join(lacking)}")
+        for m in self.failed:
+            out.append(
+                f"{self.name} ({m['scenario']}): {m['algorithm']} seed {m['seed']} failed "
+                f"(run {m['run_id']}; see its manifest)"
+            )
+        return out
+
+    def env_config(self, run_id: str) -> CommNavConfig:
+        """The resolved environment config a run was trained on (from its manifest)."""
+        for m in self.manifests:
+            if m["run_id"] == run_id:
+                return CommNavConfig(**m["resolved"]["env"])
+        raise KeyError(f"run {run_id} is not a complete run of {self.name}")
+
+    def budget(self) -> int:
+        """Training episodes per run (the largest among the stored runs)."""
+        return max((int(m["run_config"]["episodes"]) for m in self.manifests), default=0)
+
+
+@dataclass
+class Results:
+    """Every requested experiment's results (absent ones included, as empty)."""
+
+    root: Path
+    experiments: dict[str, ExperimentResults]
+
+    def get(self, name: str) -> ExperimentResults | None:
+        """The experiment's results, or None if none of its runs is stored."""
+        r = self.experiments.get(name)
+        return r if r is not None and r.available else None
+
+    def missing(self) -> list[str]:
+        """Every missing experiment, method and failed run, one sentence each."""
+        return [line for r in self.experiments.values() for line in r.missing()]
+
+
+def _expected(name: str) -> tuple[list[str], list[str]] | None:
+    try:
+        spec = load_spec(name)
+    except SpecError:
+        return None  # a stored experiment without a spec file here: expect what is stored
+    return list(spec.algorithms), [v.name for v in spec.variants]
+
+
+def _empty() -> dict[str, pd.DataFrame]:
+    return {t: pd.DataFrame(columns=cols) for t, cols in TABLES.items()}
+
+
+def load_experiment(root: Path, name: str, scale: str | None = None) -> ExperimentResults:
+    """One experiment's complete runs at ``scale`` (by default the largest scale stored)."""
+    expected = _expected(name)
+    store = ExperimentStore(root, name)
+    if expected is None and not store.dir.is_dir():
+        raise SpecError(
+            f"{name}: no such experiment (no spec in experiments/, no folder {store.dir}); "
+            f"choose from {experiment_names()}"
+        )
+    methods, variants = expected or ([], [])
+    if not store.dir.is_dir():
+        return ExperimentResults(name, scale, _empty(), [], methods, variants)
+    store.check_schema()
+    manifests = store.manifests(strict=True)
+    complete = [m for m in manifests if m.get("status") == "complete"]
+    counts: dict[str, int] = {}
+    for m in complete:
+        counts[str(m.get("scale"))] = counts.get(str(m.get("scale")), 0) + 1
+    chosen = scale or next((s for s in _BY_SIZE if s in counts), None)
+    keep = [m for m in complete if m.get("scale") == chosen]
+    ids = {m["run_id"] for m in keep}
+    tables = {}
+    for t in TABLES:
+        df = store.read(t, strict=True)
+        tables[t] = df[df.run_id.isin(ids)].reset_index(drop=True)
+    failed = [m for m in manifests if m.get("status") == "failed" and m.get("scale") == chosen]
+    if not variants:  # no spec: expect what is stored
+        variants = sorted({m["scenario"] for m in keep})
+        methods = sorted({m["algorithm"] for m in keep})
+    return ExperimentResults(
+        name=name,
+        scale=chosen,
+        tables=tables,
+        manifests=sorted(keep, key=lambda m: (m["scenario"], m["algorithm"], m["seed"])),
+        expected_methods=methods,
+        expected_variants=variants,
+        failed=failed,
+        other_scales={s: n for s, n in counts.items() if s != chosen},
+    )
+
+
+def load_results(root: Path, names: Sequence[str], scale: str | None = None) -> Results:
+    """The results of experiments ``names`` under ``root`` (see :func:`load_experiment`)."""
+    if scale is not None and scale not in SCALES:
+        raise SpecError(f"--scale: unknown scale {scale!r}; choose one of {list(SCALES)}")
+    root = Path(root)
+    return Results(root, {n: load_experiment(root, n, scale) for n in names})
