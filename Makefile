@@ -9,7 +9,7 @@ TORCH ?= torch==2.13.0
 EXPERIMENTS := main-comparison generalisation-1 generalisation-2 mobile-vs-fixed-bs
 RESULTS ?= results
 
-.PHONY: venv test test-ray lint format bench figures reproduce-small clean
+.PHONY: venv test test-ray lint format bench figures report reproduce-small clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -36,16 +36,22 @@ format: venv
 	$(BIN)/ruff format .
 	$(BIN)/ruff check --fix .
 
-# all four paper experiments at the small scale (resumes: finished runs are skipped)
+# all four paper experiments at the small scale (resumes: finished runs are skipped), then
+# every figure and the claims table in $(RESULTS)/report/ (report.md, report.html)
 reproduce-small: venv
 	for e in $(EXPERIMENTS); do $(BIN)/ugvbench run $$e --scale small --results $(RESULTS) || exit 1; done
 	$(BIN)/ugvbench status --results $(RESULTS)
+	$(BIN)/ugvbench report --results $(RESULTS) --scale small
 
 bench: venv
 	$(BIN)/ugvbench bench env
 
 figures: venv
 	$(BIN)/ugvbench render radio-map --out figures
+
+# the report of whatever $(RESULTS) holds (the largest scale stored per experiment)
+report: venv
+	$(BIN)/ugvbench report --results $(RESULTS)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache figures

@@ -8,7 +8,7 @@ from ugvbench.cli import app
 
 def test_help_lists_the_existing_commands_only():
     commands = set(typer.main.get_command(app).commands)
-    assert commands == {"render", "bench", "train", "list", "plan", "run", "status"}
+    assert commands == {"render", "bench", "train", "list", "plan", "run", "status", "report"}
     res = CliRunner().invoke(app, ["--help"])
     assert res.exit_code == 0
     for cmd in commands:

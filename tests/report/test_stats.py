@@ -60,3 +60,17 @@ def test_probability_of_improvement_by_hand():
 def test_intervals_overlap_when_they_share_a_value():
     assert Interval(1.0, 0.0, 2.0, 3).overlaps(Interval(3.0, 2.0, 4.0, 3))
     assert not Interval(1.0, 0.0, 1.9, 3).overlaps(Interval(3.0, 2.0, 4.0, 3))
+
+
+def test_band_matches_the_pointwise_interval_and_degenerates_with_one_run():
+    from ugvbench.report.stats import bootstrap_band
+
+    x = np.random.default_rng(1).normal(size=(6, 4))
+    est, low, high = bootstrap_band(x, seed=5)
+    for j in range(4):
+        i = bootstrap_ci(x[:, j], seed=5)
+        assert (est[j], low[j], high[j]) == pytest.approx((i.estimate, i.low, i.high))
+    one = bootstrap_band(x[:1])
+    np.testing.assert_array_equal(one[1], x[0])
+    with pytest.raises(ValueError, match="curves"):
+        bootstrap_band(np.zeros(3))

@@ -67,6 +67,12 @@ def run_sweep(
     report = SweepReport()
     if not runs:
         return report
+    experiments = sorted({r.experiment for r in runs})
+    if len(experiments) > 1:
+        raise ValueError(
+            f"runs: one sweep writes one experiment's folder, got {experiments}; "
+            "sweep each experiment on its own"
+        )
     store = ExperimentStore(results, runs[0].experiment)
     store.check_schema()
     with store.lock():

@@ -234,7 +234,8 @@ def _claim2(res: ExperimentResults) -> tuple[list[Part], str, list[str], dict[st
     end = min(i.estimate for i in last.values())
     if end <= start:
         part = Part("any of them improves", Verdict.INCONCLUSIVE, "no learning to time")
-        return [part], f"no method improves on its start ({fmt(start)})", missing, {}
+        seeds = {a: int(g.run_id.nunique()) for a, g in ep.groupby("algorithm", observed=True)}
+        return [part], f"no method improves on its start ({fmt(start)})", missing, seeds
     level = start + CONVERGED_SHARE * (end - start)
     window = smoothing_window(res.budget())
     hits = episodes_to_threshold(ep, level, window)

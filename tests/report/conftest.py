@@ -1,0 +1,167 @@
+"""Synthetic stored results with known answers, written through the real store."""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ugvbench.env import scenario_config
+from ugvbench.experiment.runner import RunConfig, RunResult
+from ugvbench.experiment.spec import PlannedRun, load_spec
+from ugvbench.experiment.store import ExperimentStore
+
+EPISODES = 100
+AGENTS = 4
+UPDATES = 60
+
+
+def _tables(
+    algorithm: str, scenario: str, seed: int, level: float, spread: float, tau: float = 15.0
+):
+    """A run whose return climbs from -40 to ``level`` with time constant ``tau`` episodes
+    (+ seeded noise of ``spread``)."""
+    rng = np.random.default_rng([seed, zlib.crc32(algorithm.encode())])
+    ep = np.arange(EPISODES)
+    rise = 1.0 - np.exp(-ep / tau)
+    ret = -40.0 + (level + 40.0) * rise + rng.normal(0.0, spread, EPISODES)
+    episodes = pd.DataFrame(
+        {
+            "episode": ep,
+            "return": ret,
+            "comm_return": 10.0 + 20.0 * rise + (5.0 if scenario != "fixed-bs" else 0.0),
+            "mean_sir_db": 5.0,
+            "outage_rate": 0.1,
+            "collisions": 30.0 - 10.0 * rise,
+            "outside": 20.0 * (1.0 - rise),
+            "final_distance": 1.0,
+            "targets_covered": 1.0,
+            "hp_actor_lr": np.where(ep < 50, 1e-4, 1.2e-4),
+            "hp_critic_lr": 1e-3,
+            "hp_tau": 0.01,
+            "hp_batch_size": 512.0,
+            "hp_noise_std": 0.1,
+            "wall_s": ep * 0.01,
+        }
+    )
+    u, a = np.meshgrid(np.arange(UPDATES), np.arange(AGENTS), indexing="ij")
+    updates = pd.DataFrame(
+        {
+            "update": u.ravel(),
+            "agent": a.ravel(),
+            "transitions": u.ravel() * 100,
+            "critic_loss": 1.0 + 9.0 * np.exp(-u.ravel() / 5.0),
+            "actor_loss": -1.0,
+        }
+    )
+    rounds = []
+    for r, after in enumerate((0, 50, 100)):
+        share = after / EPISODES
+        for e in range(4):
+            rounds.append(
+                {
+                    "eval_round": r,
+                    "after_episodes": after,
+                    "eval_episode": e,
+                    "return": -40.0 + (level + 40.0) * share + rng.normal(0.0, spread),
+                }
+            )
+    evals = pd.DataFrame(rounds)
+    steps = np.arange(26)
+    rows = []
+    for e in range(2):
+        for i in range(3):
+            rows += [
+                {
+                    "eval_episode": e,
+                    "step": int(t),
+                    "entity": "ugv",
+                    "index": i,
+                    "x": -0.5 + 0.02 * t,
+                    "y": -0.5 + 0.3 * i,
+                    "sir_db": 3.0,
+                }
+                for t in steps
+            ]
+        rows += [
+            {"eval_episode": e, "step": int(t), "entity": "bs", "index": 0, "x": 0.01 * t, "y": 0.0}
+            for t in steps
+        ]
+        rows += [
+            {
+                "eval_episode": e,
+                "step": 0,
+                "entity": "obstacle",
+                "index": i,
+                "x": 0.5,
+                "y": -0.6 + 0.3 * i,
+            }
+            for i in range(5)
+        ]
+        rows += [
+            {"eval_episode": e, "step": 0, "entity": "target", "index": i, "x": 0.8, "y": 0.3 * i}
+            for i in range(3)
+        ]
+    return episodes, updates, evals, pd.DataFrame(rows)
+
+
+Levels = dict[str, float]
+
+
+def write_synthetic(
+    root: Path,
+    experiment: str,
+    levels: Levels,
+    seeds: int = 5,
+    spread: float = 1.0,
+    scale: str = "small",
+    taus: Levels | None = None,
+) -> Path:
+    """A synthetic store of the experiment's variants under ``root``: each method's final
+    return near ``levels[m]``, reached with time constant ``taus[m]`` (default 15 episodes)."""
+    spec = load_spec(experiment)
+    store = ExperimentStore(root, experiment)
+    store.check_schema(create=True)
+    for variant in spec.variants:
+        env = scenario_config(variant.scenario, **variant.env).model_dump(mode="json")
+        for algorithm, level in levels.items():
+            tau = (taus or {}).get(algorithm, 15.0)
+            for seed in range(seeds):
+                cfg = RunConfig(
+                    algorithm=algorithm, scenario=variant.scenario, seed=seed, episodes=EPISODES
+                )
+                run_id = f"{experiment[:4]}-{variant.name}-{algorithm}-{seed}-{scale}"
+                run = PlannedRun(
+                    experiment, variant.name, algorithm, seed, cfg, run_id, True, scale
+                )
+                ep, up, ev, tr = _tables(algorithm, variant.name, seed, level, spread, tau)
+                result = RunResult(ep, up, ev, tr, policy={}, timing={}, config={"env": env})
+                store.write_run(run, result, started="2026-01-01T00:00:00")
+    return root
+
+
+@pytest.fixture
+def write_results(tmp_path: Path) -> Callable[..., Path]:
+    """``write_results(experiment, levels, **options)``: :func:`write_synthetic` into a
+    temporary results folder (the same folder for every call of one test)."""
+    root = tmp_path / "results"
+    return lambda experiment, levels, **kw: write_synthetic(root, experiment, levels, **kw)
+
+
+ALL_TEN = {
+    "ga-maddpg": 20.0,
+    "maddpg": 10.0,
+    "r-maddpg": 9.0,
+    "mappo": -10.0,
+    "rmappo": -11.0,
+    "mqmix": -12.0,
+    "masac": -13.0,
+    "mad3pg": -14.0,
+    "matd3": 0.0,
+    "rmatd3": -1.0,
+}
+FIVE = {"ga-maddpg": 20.0, "maddpg": 10.0, "masac": 0.0, "mad3pg": -5.0, "r-maddpg": 5.0}

@@ -1,0 +1,101 @@
+"""`ugvbench report`: every figure and both documents from stored results, repeatably."""
+
+import re
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from ugvbench.cli import app
+from ugvbench.experiment.spec import experiment_names, load_spec, plan_runs
+from ugvbench.experiment.sweep import run_sweep
+from ugvbench.report.build import make_report
+from ugvbench.report.figures import FIGURES
+
+from .conftest import ALL_TEN, FIVE, write_synthetic
+
+STEMS = ["fig02-radio-map", "fig04-site-layout", *(f.stem for f in FIGURES)]
+
+
+@pytest.fixture(scope="module")
+def full_results(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("full") / "results"
+    write_synthetic(root, "main-comparison", ALL_TEN, seeds=3)
+    write_synthetic(root, "generalisation-1", FIVE, seeds=3)
+    write_synthetic(root, "generalisation-2", FIVE, seeds=3)
+    write_synthetic(root, "mobile-vs-fixed-bs", {"ga-maddpg": 5.0}, seeds=3)
+    return root
+
+
+def _check_outputs(out: Path, made) -> str:
+    for stem in STEMS:
+        for fmt in ("png", "pdf"):
+            p = out / f"{stem}.{fmt}"
+            assert p.is_file() and p.stat().st_size > 1000, p
+    md = (out / "report.md").read_text()
+    for stem in STEMS:
+        assert "![" in md and f"({stem}.png)" in md and f"({stem}.pdf)" in md
+    page = (out / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == len(STEMS)
+    assert len(made.claims) == 8
+    return md
+
+
+def test_every_figure_and_the_claims_from_synthetic_results(full_results, tmp_path):
+    out = tmp_path / "report"
+    made = make_report(full_results, out)
+    md = _check_outputs(out, made)
+    assert made.missing == [] and made.missing_figures == {}
+    assert "Nothing is missing." in md and "Verdict rule." in md
+    rows = [line for line in md.splitlines() if re.match(r"\| [1-8] \| ", line)]
+    assert len(rows) == 8
+    assert "| 1 | main-comparison |" in md and "| supported |" in md
+    # provenance: what it was made from
+    assert "| main-comparison | small | 30 |" in md and "ugvbench: 0.1.0" in md
+    # the same results give the same documents
+    again = tmp_path / "again"
+    make_report(full_results, again)
+    assert (again / "report.md").read_text() == md
+
+
+def test_missing_experiments_are_reported_and_the_rest_is_drawn(tmp_path):
+    root = write_synthetic(tmp_path / "results", "main-comparison", {"ga-maddpg": 1.0}, seeds=2)
+    made = make_report(root, tmp_path / "out")
+    assert set(made.missing_figures) == {
+        "fig09-generalisation-1",
+        "fig10-generalisation-2",
+        "fig11-mobile-vs-fixed-bs",
+    }
+    assert (tmp_path / "out" / "fig06-return-all-methods.png").is_file()
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "generalisation-1: no complete run stored" in md
+    assert "main-comparison (main): no complete run of maddpg" in md
+    assert "Not drawn: experiment generalisation-1 has no complete run." in md
+
+
+def test_cli_report_prints_the_verdicts_and_names_bad_input(full_results, tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "cli"
+    r = runner.invoke(
+        app, ["report", "main-comparison", "--results", str(full_results), "--out", str(out)]
+    )
+    assert r.exit_code == 0, r.output
+    assert "the paper's claims" in r.output and "supported" in r.output
+    assert "missing:" not in r.output  # only main-comparison was asked for
+    assert (out / "report.html").is_file()
+    r = runner.invoke(app, ["report", "main-comparisn", "--results", str(full_results)])
+    assert r.exit_code == 2 and "no such experiment" in r.output
+    r = runner.invoke(app, ["report", "--results", str(full_results), "--format", "bmpx"])
+    assert r.exit_code == 2 and "bmpx" in r.output
+
+
+def test_report_on_smoke_results_of_all_four_experiments(tmp_path):
+    results = tmp_path / "results"
+    for name in experiment_names():
+        assert run_sweep(plan_runs(load_spec(name), "smoke"), results, workers=2).failed == []
+    made = make_report(results, tmp_path / "report")
+    _check_outputs(tmp_path / "report", made)
+    assert made.missing == [] and made.missing_figures == {}
+    # one seed per method at smoke scale: every claim is inconclusive and says why
+    assert {str(c.verdict) for c in made.claims} == {"inconclusive"}
+    assert all("too few seeds: 1" in c.reason for c in made.claims)

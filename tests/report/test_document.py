@@ -1,0 +1,24 @@
+"""The report document renders the same blocks as Markdown and as self-contained HTML."""
+
+from ugvbench.report.document import Bullets, Document, Heading, Image, Paragraph, Table
+
+
+def test_markdown_and_html_say_the_same(tmp_path):
+    (tmp_path / "fig.png").write_bytes(b"\x89PNG fake")
+    doc = Document()
+    doc.add(
+        Heading("Title", 1),
+        Paragraph("a < b & c"),
+        Bullets(["one", "two"]),
+        Table(["x", "y|z"], [["1", "a|b"]]),
+        Image("Fig", "fig.png", "the caption", ["fig.pdf"]),
+    )
+    md = doc.to_markdown()
+    assert md.startswith("# Title\n\na < b & c\n\n- one\n- two\n")
+    assert "| x | y\\|z |" in md and "| 1 | a\\|b |" in md
+    assert "![Fig](fig.png)" in md and "*the caption* [PDF](fig.pdf)" in md
+    page = doc.to_html(tmp_path, "t")
+    assert "<h1>Title</h1>" in page and "a &lt; b &amp; c" in page
+    assert "<li>two</li>" in page and "<td>a|b</td>" in page
+    assert 'src="data:image/png;base64,iVBORyBmYWtl"' in page  # the PNG bytes, embedded
+    assert '<a href="fig.pdf">PDF</a>' in page

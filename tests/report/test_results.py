@@ -1,0 +1,60 @@
+"""Loading stored results for the report: complete runs of one scale, clear errors."""
+
+import json
+import re
+
+import pytest
+
+from ugvbench.experiment.spec import SpecError
+from ugvbench.experiment.store import SCHEMA_VERSION, StoreError
+from ugvbench.report.results import load_results
+
+from .conftest import FIVE
+
+
+def test_complete_runs_of_the_largest_scale_and_what_is_missing(write_results):
+    root = write_results("generalisation-1", {"ga-maddpg": 1.0, "maddpg": 0.0}, seeds=2)
+    write_results("generalisation-1", {"ga-maddpg": 1.0}, seeds=1, scale="smoke")
+    res = load_results(root, ["generalisation-1", "generalisation-2"])
+    g1 = res.get("generalisation-1")
+    assert g1 is not None and g1.scale == "small" and g1.other_scales == {"smoke": 1}
+    assert g1.seeds() == {("generalisation-1", "ga-maddpg"): 2, ("generalisation-1", "maddpg"): 2}
+    assert set(g1.episodes.run_id) == {m["run_id"] for m in g1.manifests}
+    assert res.get("generalisation-2") is None
+    missing = res.missing()
+    assert any("no complete run of masac, mad3pg, r-maddpg" in m for m in missing)
+    assert any("generalisation-2: no complete run stored" in m for m in missing)
+    smoke = load_results(root, ["generalisation-1"], scale="smoke").get("generalisation-1")
+    assert smoke.scale == "smoke" and len(smoke.manifests) == 1
+    assert g1.env_config(g1.manifests[0]["run_id"]).n_ugvs == 4
+
+
+def test_corrupt_or_foreign_files_are_errors_that_name_the_file(write_results):
+    root = write_results("generalisation-2", FIVE, seeds=1)
+    exp = root / "generalisation-2"
+    victim = sorted((exp / "evals").glob("*.parquet"))[0]
+    victim.write_bytes(b"not parquet")
+    with pytest.raises(StoreError, match=re.escape(victim.name)):
+        load_results(root, ["generalisation-2"])
+    victim.unlink()
+    with pytest.raises(StoreError, match=re.escape(victim.name)):
+        load_results(root, ["generalisation-2"])  # a complete run's table is gone
+
+
+def test_unreadable_manifest_and_other_schema_are_named(write_results):
+    root = write_results("generalisation-2", FIVE, seeds=1)
+    exp = root / "generalisation-2"
+    manifest = sorted((exp / "manifests").glob("*.json"))[0]
+    manifest.write_text("{ truncated")
+    with pytest.raises(StoreError, match=re.escape(manifest.name)):
+        load_results(root, ["generalisation-2"])
+    (exp / "store.json").write_text(json.dumps({"schema": SCHEMA_VERSION - 1}))
+    with pytest.raises(StoreError, match=r"store\.json"):
+        load_results(root, ["generalisation-2"])
+
+
+def test_unknown_experiment_and_scale(tmp_path):
+    with pytest.raises(SpecError, match="main-comparisn: no such experiment"):
+        load_results(tmp_path, ["main-comparisn"])
+    with pytest.raises(SpecError, match="--scale"):
+        load_results(tmp_path, ["main-comparison"], scale="huge")
