@@ -59,3 +59,12 @@ def test_intervals_are_iqms_per_method():
     ivs = intervals(scores)
     assert ivs["a"].estimate == pytest.approx(iqm([1, 2, 3, 100])) == 2.5
     assert ivs["b"].low == ivs["b"].high == 5
+
+
+def test_min_max_normalisation_is_per_task():
+    from ugvbench.report.scores import min_max_normalised
+
+    scores = pd.DataFrame(
+        {"experiment": ["a", "a", "a", "b", "b"], "score": [0, 5, 10, -300, -300]}
+    )
+    assert min_max_normalised(scores)["score"].tolist() == [0.0, 0.5, 1.0, 0.5, 0.5]

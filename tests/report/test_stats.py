@@ -74,3 +74,19 @@ def test_band_matches_the_pointwise_interval_and_degenerates_with_one_run():
     np.testing.assert_array_equal(one[1], x[0])
     with pytest.raises(ValueError, match="curves"):
         bootstrap_band(np.zeros(3))
+
+
+def test_improvement_across_tasks_is_the_mean_of_per_task_probabilities():
+    from ugvbench.report.stats import probability_of_improvement_across_tasks as across
+
+    better, worse = [5.0, 6.0, 7.0], [1.0, 2.0, 3.0]
+    # task 1: X always above (1); task 2: X always below (0); mean 0.5
+    p = across([better, worse], [worse, better], seed=2)
+    assert p.estimate == 0.5 and p.low == p.high == 0.5  # no resample can change either task
+    q = across([better, [1.0, 4.0]], [worse, [2.0, 3.0]], seed=2)
+    assert q.estimate == pytest.approx((1.0 + 0.5) / 2)
+    assert q.low < q.estimate < q.high and q == across(
+        [better, [1.0, 4.0]], [worse, [2.0, 3.0]], seed=2
+    )
+    with pytest.raises(ValueError, match="same tasks"):
+        across([better], [])

@@ -24,8 +24,14 @@ from ugvbench.report.arena import arena_axes, draw_circles, draw_sites, legend_m
 from ugvbench.report.curves import Curve, curves
 from ugvbench.report.radio_figures import sir_grid
 from ugvbench.report.results import ExperimentResults, Results
-from ugvbench.report.scores import final_scores, intervals
-from ugvbench.report.stats import probability_of_improvement
+from ugvbench.report.scores import final_scores, intervals, min_max_normalised
+from ugvbench.report.stats import (
+    Interval,
+    bootstrap_ci,
+    iqm,
+    probability_of_improvement,
+    probability_of_improvement_across_tasks,
+)
 from ugvbench.report.style import PALETTE, method_colour, method_label, new_figure, style_context
 
 __all__ = ["FIGURES", "Drawing", "FigureEntry", "MissingData"]
@@ -375,51 +381,102 @@ def extra_ga_hyperparameters(results: Results) -> Drawing:
 COMPARISONS = ("main-comparison", "generalisation-1", "generalisation-2")
 
 
+@dataclass(frozen=True)
+class _Row:
+    """One row of the final-performance figure: intervals per method and P(GA > method)."""
+
+    title: str
+    xlabel: str
+    intervals: dict[str, Interval]
+    improvement: dict[str, Interval]
+
+
+def _intervals_panel(ax: Axes, ivs: dict[str, Interval], names: Sequence[str]) -> None:
+    for y, m in enumerate(names):
+        i = ivs[m]
+        ax.plot([i.low, i.high], [y, y], color=method_colour(m, y), lw=5, alpha=0.45)
+        ax.plot([i.estimate], [y], "|", color="k", ms=12, mew=1.5)
+    ax.set_yticks(range(len(names)), [method_label(m) for m in names])
+
+
+def _final_rows(exps: Sequence[ExperimentResults]) -> list[_Row]:
+    rows, per_task = [], []
+    for res in exps:
+        scores = final_scores(res.evals).assign(experiment=res.name)
+        per_task.append(scores)
+        base = scores[scores.algorithm == "ga-maddpg"]["score"].to_numpy()
+        pois = {
+            m: probability_of_improvement(base, g["score"].to_numpy())
+            for m, g in scores.groupby("algorithm", observed=True)
+            if m != "ga-maddpg" and base.size
+        }
+        rows.append(_Row(res.name, "final evaluation return", intervals(scores), pois))
+    common = set.intersection(*(set(t.algorithm) for t in per_task))
+    if len(per_task) > 1 and len(common) > 1:
+        both = pd.concat(per_task, ignore_index=True)
+        both = min_max_normalised(both[both.algorithm.isin(common)], by="experiment")
+        ivs = {
+            m: bootstrap_ci(g["score"].to_numpy(), iqm, tasks=g["experiment"].to_numpy())
+            for m, g in both.groupby("algorithm", observed=True)
+        }
+        pois = {}
+        if "ga-maddpg" in common:
+            tasks = sorted(set(both.experiment))
+            for m in sorted(common - {"ga-maddpg"}):
+                x = [
+                    both[(both.experiment == t) & (both.algorithm == "ga-maddpg")]["score"]
+                    for t in tasks
+                ]
+                y = [both[(both.experiment == t) & (both.algorithm == m)]["score"] for t in tasks]
+                pois[m] = probability_of_improvement_across_tasks(x, y)
+        title = f"all {len(per_task)} environments, min-max normalised"
+        rows.append(_Row(title, "normalised final return", ivs, pois))
+    return rows
+
+
 def extra_final_performance(results: Results) -> Drawing:
-    """Final evaluation return: IQM with 95% intervals, and P(GA-MADDPG > baseline)."""
+    """Final evaluation return: IQM with 95% intervals, and P(GA-MADDPG > baseline), per
+    environment and aggregated over the environments (stratified bootstrap)."""
     present = [results.get(n) for n in COMPARISONS]
     exps = [r for r in present if r is not None and not r.evals.empty]
     if not exps:
         raise MissingData("no evaluation of main-comparison or either generalisation")
+    rows = _final_rows(exps)
     with style_context():
-        fig = new_figure(figsize=(8.4, 2.4 * len(exps) + 0.4), layout="constrained")
-        axes = fig.subplots(len(exps), 2, squeeze=False)
-        for row, res in enumerate(exps):
-            scores = final_scores(res.evals)
-            ivs = intervals(scores)
-            names = sorted(ivs, key=lambda m: ivs[m].estimate)
-            left, right = axes[row]
-            for y, m in enumerate(names):
-                i = ivs[m]
-                left.plot([i.low, i.high], [y, y], color=method_colour(m, y), lw=5, alpha=0.45)
-                left.plot([i.estimate], [y], "|", color="k", ms=12, mew=1.5)
-            left.set_yticks(range(len(names)), [method_label(m) for m in names])
-            left.set_xlabel("final evaluation return (IQM, 95% CI)")
-            left.set_title(f"({panel_label(2 * row)}) {res.name}")
-            base = scores[scores.algorithm == "ga-maddpg"]["score"].to_numpy()
-            rivals = [m for m in names if m != "ga-maddpg"]
-            if base.size and rivals:
-                for y, m in enumerate(rivals):
-                    other = scores[scores.algorithm == m]["score"].to_numpy()
-                    p = probability_of_improvement(base, other)
-                    right.plot([p.low, p.high], [y, y], color=method_colour(m, y), lw=5, alpha=0.45)
-                    right.plot([p.estimate], [y], "|", color="k", ms=12, mew=1.5)
-                right.set_yticks(range(len(rivals)), [method_label(m) for m in rivals])
+        fig = new_figure(figsize=(8.4, 2.4 * len(rows) + 0.4), layout="constrained")
+        axes = fig.subplots(len(rows), 2, squeeze=False)
+        for k, row in enumerate(rows):
+            left, right = axes[k]
+            names = sorted(row.intervals, key=lambda m: row.intervals[m].estimate)
+            _intervals_panel(left, row.intervals, names)
+            left.set_xlabel(f"{row.xlabel} (IQM, 95% CI)")
+            left.set_title(f"({panel_label(2 * k)}) {row.title}")
+            rivals = [m for m in names if m in row.improvement]
+            if rivals:
+                _intervals_panel(right, row.improvement, rivals)
                 right.axvline(0.5, color="0.4", ls="--", lw=0.8)
                 right.set_xlim(-0.02, 1.02)
             else:
                 right.text(0.5, 0.5, "no GA-MADDPG run", ha="center", transform=right.transAxes)
             right.set_xlabel("P(GA-MADDPG > method), 95% CI")
-            right.set_title(f"({panel_label(2 * row + 1)}) probability of improvement")
+            right.set_title(f"({panel_label(2 * k + 1)}) probability of improvement")
             for ax in (left, right):
                 ax.grid(alpha=0.3, lw=0.5, axis="x")
-    n = sorted({len(g) for _, g in final_scores(exps[0].evals).groupby("algorithm")})
+    n = sorted({i.n for row in rows[: len(exps)] for i in row.intervals.values()})
+    aggregate = (
+        " The last row pools the environments: each environment's scores are min-max "
+        "normalised over its runs, the IQM interval is a bootstrap stratified by environment, "
+        "and the probability of improvement is the mean over environments."
+        if len(rows) > len(exps)
+        else ""
+    )
     caption = (
         "Final performance in the manner of Agarwal et al. (2021): per method, the IQM over "
         "seeds of the mean return of the last evaluation round (deterministic policies, shared "
         "evaluation seeds), with a seeded 95% percentile bootstrap interval; right, the "
         "probability that a GA-MADDPG run scores above a run of each baseline, with its "
-        f"bootstrap interval (0.5: no difference). Seeds per method: {'/'.join(map(str, n))}."
+        f"bootstrap interval (0.5: no difference).{aggregate} Seeds per method: "
+        f"{'/'.join(map(str, n))}."
     )
     return Drawing(fig, caption)
 

@@ -11,7 +11,8 @@ Every function takes a stored table and returns one row per run with the label c
 - :func:`loss_change`: the relative change of the critic loss between the last two tenths of
   the updates (near 0 when the loss has converged, paper Fig. 7);
 
-and :func:`intervals` turns such a table into the IQM and 95% interval of each method.
+and :func:`intervals` turns such a table into the IQM and 95% interval of each method;
+:func:`min_max_normalised` puts the scores of several tasks on one [0, 1] scale.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ __all__ = [
     "final_scores",
     "intervals",
     "loss_change",
+    "min_max_normalised",
     "window_scores",
 ]
 
@@ -102,3 +104,15 @@ def intervals(scores: pd.DataFrame, by: str = "algorithm", seed: int = 0) -> dic
         str(k): bootstrap_ci(g["score"].to_numpy(), iqm, seed=seed)
         for k, g in scores.groupby(by, observed=True)
     }
+
+
+def min_max_normalised(scores: pd.DataFrame, by: str = "experiment") -> pd.DataFrame:
+    """``score`` mapped to [0, 1] within each value of ``by`` (task): 0 the worst run there,
+    1 the best (every run 0.5 where all are equal). Returns must be normalised before they
+    are aggregated across tasks, whose reward scales differ (SPEC 10)."""
+    out = scores.copy()
+    g = out.groupby(by, observed=True)["score"]
+    lo, hi = g.transform("min"), g.transform("max")
+    span = hi - lo
+    out["score"] = np.where(span > 0, (out["score"] - lo) / span.where(span > 0, 1.0), 0.5)
+    return out

@@ -7,6 +7,8 @@
   resample draws, within every task, as many runs as that task has.
 - :func:`probability_of_improvement`: P(X > Y) + P(X = Y) / 2 for a run of method X against one
   of method Y (the Mann-Whitney U statistic over all pairs), with its bootstrap interval.
+- :func:`probability_of_improvement_across_tasks`: the mean over tasks of the per-task
+  probability of improvement, with a bootstrap stratified by task (rliable's aggregate).
 - :func:`bootstrap_band`: the statistic and its pointwise interval along a curve (runs x
   points), one vectorised bootstrap for the whole curve (the confidence bands of the figures).
 
@@ -21,7 +23,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-__all__ = ["Interval", "bootstrap_band", "bootstrap_ci", "iqm", "probability_of_improvement"]
+__all__ = [
+    "Interval",
+    "bootstrap_band",
+    "bootstrap_ci",
+    "iqm",
+    "probability_of_improvement",
+    "probability_of_improvement_across_tasks",
+]
 
 #: Bootstrap resamples (rliable uses 2,000 for intervals, 2,000 for improvement).
 RESAMPLES = 2000
@@ -158,3 +167,30 @@ def probability_of_improvement(
     )
     ci = res.confidence_interval
     return Interval(estimate, float(ci.low), float(ci.high), int(a.size + b.size))
+
+
+def probability_of_improvement_across_tasks(
+    x: Sequence[Sequence[float] | np.ndarray],
+    y: Sequence[Sequence[float] | np.ndarray],
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> Interval:
+    """The mean over tasks of P(X > Y) (``x[t]``, ``y[t]``: the runs of each method on task
+    t), with a percentile bootstrap that resamples each method's runs within each task."""
+    if len(x) != len(y) or not x:
+        raise ValueError(
+            f"x, y: need the runs of both methods on the same tasks, got {len(x)}, {len(y)}"
+        )
+    xs = [_check(np.asarray(a), "x") for a in x]
+    ys = [_check(np.asarray(b), "y") for b in y]
+    estimate = float(np.mean([_poi(a, b) for a, b in zip(xs, ys, strict=True)]))
+    rng = np.random.default_rng(seed)
+    draws = np.zeros(RESAMPLES)
+    for a, b in zip(xs, ys, strict=True):
+        ra = a[rng.integers(0, a.size, (RESAMPLES, a.size))]
+        rb = b[rng.integers(0, b.size, (RESAMPLES, b.size))]
+        draws += _poi(ra, rb) / len(xs)
+    alpha = (1.0 - confidence) / 2
+    low, high = np.quantile(draws, [alpha, 1.0 - alpha])
+    n = sum(a.size + b.size for a, b in zip(xs, ys, strict=True))
+    return Interval(estimate, float(low), float(high), int(n))
