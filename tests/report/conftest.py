@@ -21,23 +21,35 @@ UPDATES = 60
 
 
 def _tables(
-    algorithm: str, scenario: str, seed: int, level: float, spread: float, tau: float = 15.0
+    algorithm: str,
+    scenario: str,
+    seed: int,
+    level: float,
+    spread: float,
+    tau: float = 15.0,
+    worsening: bool = False,
 ):
     """A run whose return climbs from -40 to ``level`` with time constant ``tau`` episodes
-    (+ seeded noise of ``spread``)."""
+    (+ seeded noise of ``spread``); comm return, collisions, outside times and the critic loss
+    improve over training (or, ``worsening``, the other way), with a seeded noise of 5%."""
     rng = np.random.default_rng([seed, zlib.crc32(algorithm.encode())])
     ep = np.arange(EPISODES)
     rise = 1.0 - np.exp(-ep / tau)
     ret = -40.0 + (level + 40.0) * rise + rng.normal(0.0, spread, EPISODES)
+    trend = -rise if worsening else rise
+
+    def noisy(x: np.ndarray) -> np.ndarray:
+        return x * (1.0 + rng.normal(0.0, 0.05, np.shape(x)))
+
     episodes = pd.DataFrame(
         {
             "episode": ep,
             "return": ret,
-            "comm_return": 10.0 + 20.0 * rise + (5.0 if scenario != "fixed-bs" else 0.0),
+            "comm_return": noisy(30.0 + 20.0 * trend) + (5.0 if scenario != "fixed-bs" else 0.0),
             "mean_sir_db": 5.0,
             "outage_rate": 0.1,
-            "collisions": 30.0 - 10.0 * rise,
-            "outside": 20.0 * (1.0 - rise),
+            "collisions": noisy(30.0 - 10.0 * trend),
+            "outside": noisy(20.0 * (1.0 - rise) if not worsening else 20.0 + 10.0 * rise),
             "final_distance": 1.0,
             "targets_covered": 1.0,
             "hp_actor_lr": np.where(ep < 50, 1e-4, 1.2e-4),
@@ -54,7 +66,9 @@ def _tables(
             "update": u.ravel(),
             "agent": a.ravel(),
             "transitions": u.ravel() * 100,
-            "critic_loss": 1.0 + 9.0 * np.exp(-u.ravel() / 5.0),
+            "critic_loss": noisy(
+                1.0 + 9.0 * np.exp(-u.ravel() / 5.0) if not worsening else np.exp(u.ravel() / 20)
+            ),
             "actor_loss": -1.0,
         }
     )
@@ -120,9 +134,13 @@ def write_synthetic(
     spread: float = 1.0,
     scale: str = "small",
     taus: Levels | None = None,
+    worsening: bool = False,
+    budget: int = EPISODES,
+    tag: str = "",
 ) -> Path:
     """A synthetic store of the experiment's variants under ``root``: each method's final
-    return near ``levels[m]``, reached with time constant ``taus[m]`` (default 15 episodes)."""
+    return near ``levels[m]``, reached with time constant ``taus[m]`` (default 15 episodes);
+    ``budget`` is the episodes recorded in the manifest, ``tag`` makes other run ids."""
     spec = load_spec(experiment)
     store = ExperimentStore(root, experiment)
     store.check_schema(create=True)
@@ -132,13 +150,15 @@ def write_synthetic(
             tau = (taus or {}).get(algorithm, 15.0)
             for seed in range(seeds):
                 cfg = RunConfig(
-                    algorithm=algorithm, scenario=variant.scenario, seed=seed, episodes=EPISODES
+                    algorithm=algorithm, scenario=variant.scenario, seed=seed, episodes=budget
                 )
-                run_id = f"{experiment[:4]}-{variant.name}-{algorithm}-{seed}-{scale}"
+                run_id = f"{experiment[:4]}-{variant.name}-{algorithm}-{seed}-{scale}{tag}"
                 run = PlannedRun(
                     experiment, variant.name, algorithm, seed, cfg, run_id, True, scale
                 )
-                ep, up, ev, tr = _tables(algorithm, variant.name, seed, level, spread, tau)
+                ep, up, ev, tr = _tables(
+                    algorithm, variant.name, seed, level, spread, tau, worsening
+                )
                 result = RunResult(ep, up, ev, tr, policy={}, timing={}, config={"env": env})
                 store.write_run(run, result, started="2026-01-01T00:00:00")
     return root

@@ -49,7 +49,10 @@ def test_every_figure_and_the_claims_from_synthetic_results(full_results, tmp_pa
     assert "Nothing is missing." in md and "Verdict rule." in md
     rows = [line for line in md.splitlines() if re.match(r"\| [1-8] \| ", line)]
     assert len(rows) == 8
-    assert "| 1 | main-comparison |" in md and "| supported |" in md
+    verdicts = {int(r.split("|")[1]): r.split("|")[5].strip() for r in rows}
+    # GA-MADDPG is best everywhere; with the rivals' time constant but a higher asymptote it
+    # also reaches their common level first (claim 2)
+    assert verdicts == {n: "supported" for n in range(1, 9)}, verdicts
     # provenance: what it was made from
     assert "| main-comparison | small | 30 |" in md and "ugvbench: 0.1.0" in md
     # the same results give the same documents

@@ -62,7 +62,8 @@ def test_inconclusive_when_intervals_overlap(write_results):
     levels = {m: 0.0 for m in FIVE}
     c = _claims(write_results("generalisation-1", levels, spread=10.0), ["generalisation-1"])
     assert c[5].verdict is INC
-    assert "supported" in c[5].reason
+    assert c[5].parts and all(p.verdict is INC for p in c[5].parts)  # every pair overlaps
+    assert c[5].reason == f"0 of {len(c[5].parts)} parts supported"
 
 
 def test_inconclusive_with_too_few_seeds_and_says_how_many(write_results):
@@ -93,3 +94,21 @@ def test_convergence_speed(write_results, ga, rivals, verdict):
     c = _claims(write_results("main-comparison", ALL_TEN, taus=taus), ["main-comparison"])
     assert c[2].verdict is verdict, c[2]
     assert "episodes until" in c[2].result
+
+
+def test_trend_and_convergence_claims_fail_when_training_worsens(write_results):
+    root = write_results("main-comparison", ALL_TEN, worsening=True)
+    c = _claims(root, ["main-comparison"])
+    parts = {p.what: p.verdict for p in c[4].parts}
+    assert parts["comm return rises"] is N and parts["collisions fall"] is N
+    assert parts["outside times fall"] is N
+    assert c[4].verdict is N
+    assert c[8].verdict is N, c[8]  # the loss grows by about 5% per update
+
+
+def test_a_method_with_one_seed_among_many_is_compared_and_named(write_results):
+    root = write_results("generalisation-1", {k: v for k, v in FIVE.items() if k != "masac"})
+    write_results("generalisation-1", {"masac": 0.0}, seeds=1)
+    c = _claims(root, ["generalisation-1"])
+    assert c[5].verdict is INC and "too few seeds: 1" in c[5].reason
+    assert "would say supported" in c[5].reason

@@ -13,6 +13,20 @@ from ugvbench.report.figures import (
 from ugvbench.report.results import load_results
 
 
+def test_unasked_experiments_and_unusable_values(write_results, tmp_path):
+    from ugvbench.report.figures import fig07_critic_loss, fig09_generalisation_1
+
+    root = write_results("main-comparison", {"ga-maddpg": 1.0, "maddpg": 0.0}, seeds=2)
+    res = load_results(root, ["main-comparison"])
+    with pytest.raises(MissingData, match="generalisation-1 was not asked for"):
+        fig09_generalisation_1(res)
+    up = res.experiments["main-comparison"].tables["updates"]
+    up.loc[up.algorithm == "maddpg", "critic_loss"] = np.inf  # a diverged critic
+    d = fig07_critic_loss(res)
+    labels = d.figure.axes[1].get_legend_handles_labels()[1]
+    assert labels == ["GA-MADDPG"]  # the diverged method has no finite loss to draw
+
+
 def test_figures_name_the_missing_experiment(tmp_path):
     empty = load_results(tmp_path, ["main-comparison", "mobile-vs-fixed-bs"])
     for draw in (fig05_training_metrics, fig08_paths):

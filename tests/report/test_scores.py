@@ -47,6 +47,11 @@ def test_episodes_to_threshold_counts_episodes_and_flags_runs_that_never_reach_i
     assert out.loc["r1", "score"] == 5 and not bool(out.loc["r1", "reached"])
 
 
+def test_one_lucky_episode_before_a_full_window_is_not_a_level():
+    ep = _episodes([9, 0, 0, 0, 9, 9])  # 3-episode means: (9, 4.5,) 3, 0, 3, 6
+    assert episodes_to_threshold(ep, threshold=5.0, window=3)["score"].item() == 6
+
+
 def test_loss_change_compares_the_last_two_tenths_after_averaging_agents():
     u = np.repeat(np.arange(20), 2)
     loss = np.where(u >= 18, 1.0, 2.0) + np.tile([0.5, -0.5], 20)  # agents average to 1 or 2

@@ -76,6 +76,11 @@ def test_band_matches_the_pointwise_interval_and_degenerates_with_one_run():
         bootstrap_band(np.zeros(3))
 
 
+def test_improvement_with_one_run_on_one_side():
+    p = probability_of_improvement([2.0], [1.0, 3.0, 5.0], seed=1)
+    assert p.estimate == pytest.approx(1 / 3) and 0.0 <= p.low <= p.estimate <= p.high <= 1.0
+
+
 def test_improvement_across_tasks_is_the_mean_of_per_task_probabilities():
     from ugvbench.report.stats import probability_of_improvement_across_tasks as across
 

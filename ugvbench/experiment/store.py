@@ -27,7 +27,7 @@ import os
 import platform
 import socket
 import subprocess
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
@@ -277,29 +277,42 @@ class ExperimentStore:
         atomic_write(self.path("manifests", run_id), lambda p: p.write_text(text))
 
     def manifests(self, strict: bool = False) -> list[dict[str, Any]]:
-        """Every readable manifest of the folder; with ``strict``, an unreadable one is a
-        :class:`StoreError` naming the file (the sweep instead reruns such a run)."""
+        """Every readable manifest of the folder; with ``strict``, an unreadable one, or one
+        without the fields of its status, is a :class:`StoreError` naming the file (the sweep
+        instead reruns such a run)."""
         out = []
         for p in sorted((self.dir / "manifests").glob("*.json")):
             try:
-                out.append(json.loads(p.read_text()))
+                m = json.loads(p.read_text())
             except (OSError, json.JSONDecodeError) as err:
                 if strict:
                     raise StoreError(
                         f"{p}: unreadable run manifest ({err}); delete it and rerun "
                         "`ugvbench run` to redo that run"
                     ) from None
+                continue
+            if strict:
+                _check_manifest(p, m)
+            out.append(m)
         return out
 
-    def read(self, table: str, strict: bool = False) -> pd.DataFrame:
-        """Every complete run's rows of ``table`` (files of runs not complete are skipped).
+    def read(
+        self, table: str, strict: bool = False, run_ids: Collection[str] | None = None
+    ) -> pd.DataFrame:
+        """Every complete run's rows of ``table`` (files of runs not complete are skipped),
+        or only those of ``run_ids``.
 
-        With ``strict`` (the report), a complete run's file that is missing, unreadable or not
-        of the table's columns is a :class:`StoreError` naming the file.
+        With ``strict`` (the report), a complete run's file that is missing, unreadable, not
+        of the table's columns or not of the row count its manifest records is a
+        :class:`StoreError` naming the file.
         """
-        complete = [m["run_id"] for m in self.manifests(strict) if m.get("status") == "complete"]
+        complete = {
+            m["run_id"]: m
+            for m in self.manifests(strict)
+            if m.get("status") == "complete" and (run_ids is None or m["run_id"] in run_ids)
+        }
         frames = []
-        for r in complete:
+        for r, m in complete.items():
             path = self.path(table, r)
             if not path.exists() and not strict:
                 continue
@@ -317,7 +330,30 @@ class ExperimentStore:
                     f"{path}: columns {list(df.columns)} are not the {table} schema "
                     f"{TABLES[table]}; this file was not written by this version of ugvbench"
                 )
+            if strict and len(df) != m["rows"].get(table, -1):
+                raise StoreError(
+                    f"{path}: {len(df)} rows, its manifest records {m['rows'].get(table)}; "
+                    f"the file was changed after the run; delete manifest "
+                    f"{self.path('manifests', r).name} and rerun `ugvbench run`"
+                )
             frames.append(df)
         return (
             pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=TABLES[table])
+        )
+
+
+#: Fields every manifest has, and those a complete run's manifest adds.
+MANIFEST_FIELDS = ("run_id", "status", "experiment", "scenario", "algorithm", "seed")
+COMPLETE_FIELDS = ("rows", "resolved", "run_config", "versions", "ended")
+
+
+def _check_manifest(path: Path, m: Any) -> None:
+    if not isinstance(m, dict):
+        raise StoreError(f"{path}: a run manifest must be a JSON object; delete it and rerun")
+    need = MANIFEST_FIELDS + (COMPLETE_FIELDS if m.get("status") == "complete" else ())
+    lacking = [k for k in need if k not in m]
+    if lacking:
+        raise StoreError(
+            f"{path}: run manifest lacks {lacking}; it was not written by this version of "
+            "ugvbench (delete it and rerun `ugvbench run`)"
         )

@@ -196,6 +196,11 @@ def make_report(
             report.missing_figures[entry.stem] = str(err)
             doc.add(Heading(entry.title, 3), Paragraph(f"Not drawn: {err}."))
             continue
+        except (ValueError, KeyError, IndexError) as err:  # one bad figure spoils no other
+            why = f"drawing failed ({type(err).__name__}: {err}); please report this"
+            report.missing_figures[entry.stem] = why
+            doc.add(Heading(entry.title, 3), Paragraph(f"Not drawn: {why}."))
+            continue
         report.figures[entry.stem] = save_figure(drawing.figure, out, entry.stem, fmts)
         doc.add(Heading(entry.title, 3), _image(entry.stem, entry.title, drawing.caption, fmts))
 

@@ -290,12 +290,14 @@ def _claim4(res: ExperimentResults) -> tuple[list[Part], str, list[str], dict[st
     if ep.empty:
         return [], "missing", [name], {}
     parts = []
-    for metric, rises in (("comm_return", True), ("collisions", False), ("outside", False)):
+    trends = (
+        ("comm_return", "comm return rises", True),
+        ("collisions", "collisions fall", False),
+        ("outside", "outside times fall", False),
+    )
+    for metric, what, rises in trends:
         change, _ = _change(res, name, metric)
-        word = "rises" if rises else "falls"
-        parts.append(
-            Part(f"{metric} {word}", sign(change, rises), f"change {fmt_interval(change)}")
-        )
+        parts.append(Part(what, sign(change, rises), f"change {fmt_interval(change)}"))
     start = float(iqm(window_scores(ep, "outside", "first")["score"]))
     _, final = _change(res, name, "outside")
     bound = NEAR_ZERO * start
@@ -424,7 +426,17 @@ def check_claim(claim: Claim, results: Results) -> ClaimResult:
             Verdict.INCONCLUSIVE,
             f"experiment {claim.experiment} is missing",
         )
-    parts, summary, missing, seeds = claim.check(res)
+    try:
+        parts, summary, missing, seeds = claim.check(res)
+    except ValueError as err:  # e.g. non-finite scores of a diverged run
+        return ClaimResult(
+            claim.number,
+            claim.experiment,
+            claim.paper,
+            "could not be computed",
+            Verdict.INCONCLUSIVE,
+            f"check failed: {err}",
+        )
     verdict = combine([p.verdict for p in parts])
     reasons = []
     if missing:

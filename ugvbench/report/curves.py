@@ -66,8 +66,10 @@ def learning_curve(
     """The curve of ``y`` over ``x`` of the runs in ``df`` (None if there is nothing to draw).
 
     ``window``: trailing-mean points (default :func:`smoothing_window` of the curve length).
+    Non-finite values are left out, and with them the x values that no longer all runs share.
     """
-    data = df.dropna(subset=[y])
+    finite = np.isfinite(df[y].to_numpy(dtype=np.float64, na_value=np.nan))
+    data = df[finite]  # NaN (not logged) and inf (a diverged loss) are left out
     if data.empty:
         return None
     wide = data.groupby(["run_id", x])[y].mean().unstack(x).dropna(axis=1)

@@ -68,6 +68,8 @@ class FigureEntry:
 
 # --- helpers -------------------------------------------------------------------------------
 def _need(results: Results, name: str) -> ExperimentResults:
+    if name not in results.experiments:
+        raise MissingData(f"experiment {name} was not asked for")
     res = results.get(name)
     if res is None:
         raise MissingData(f"experiment {name} has no complete run")
@@ -80,7 +82,7 @@ def _band(ax: Axes, c: Curve, colour: str, label: str, bold: bool = False) -> No
 
 
 def _seeds_text(cs: Sequence[Curve]) -> str:
-    runs = sorted({c.runs for c in cs})
+    runs = sorted({c.runs for c in cs}) or [0]
     n = str(runs[0]) if len(runs) == 1 else f"{runs[0]}-{runs[-1]}"
     return f"{n} seed{'s' if runs[-1] > 1 else ''}"
 
@@ -133,9 +135,9 @@ def fig05_training_metrics(results: Results) -> Drawing:
         axes = fig.subplots(1, 3)
         drawn = []
         for k, (ax, metric) in enumerate(zip(axes, metrics, strict=True)):
-            (c,) = curves(ep, "algorithm", ["ga-maddpg"], "episode", metric)
-            drawn.append(c)
-            _band(ax, c, method_colour("ga-maddpg"), "GA-MADDPG")
+            for c in curves(ep, "algorithm", ["ga-maddpg"], "episode", metric):
+                drawn.append(c)
+                _band(ax, c, method_colour("ga-maddpg"), "GA-MADDPG")
             ax.set_title(f"({panel_label(k)}) {METRIC_LABELS[metric]}")
             ax.set_xlabel("episode")
             ax.grid(alpha=0.3, lw=0.5)
@@ -412,7 +414,8 @@ def _final_rows(exps: Sequence[ExperimentResults]) -> list[_Row]:
         }
         rows.append(_Row(res.name, "final evaluation return", intervals(scores), pois))
     common = set.intersection(*(set(t.algorithm) for t in per_task))
-    if len(per_task) > 1 and len(common) > 1:
+    one_scale = len({res.scale for res in exps}) == 1  # never pool different budgets
+    if len(per_task) > 1 and len(common) > 1 and one_scale:
         both = pd.concat(per_task, ignore_index=True)
         both = min_max_normalised(both[both.algorithm.isin(common)], by="experiment")
         ivs = {

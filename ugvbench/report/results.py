@@ -17,7 +17,13 @@ from typing import Any
 import pandas as pd
 
 from ugvbench.env import CommNavConfig
-from ugvbench.experiment.spec import SCALES, SpecError, experiment_names, load_spec
+from ugvbench.experiment.spec import (
+    SCALES,
+    ExperimentSpec,
+    SpecError,
+    experiment_names,
+    load_spec,
+)
 from ugvbench.experiment.store import TABLES, ExperimentStore
 
 __all__ = ["ExperimentResults", "Results", "load_results"]
@@ -39,6 +45,8 @@ class ExperimentResults:
     expected_variants: list[str]
     failed: list[dict[str, Any]] = field(default_factory=list)
     other_scales: dict[str, int] = field(default_factory=dict)
+    expected_seeds: int | None = None
+    superseded: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def available(self) -> bool:
@@ -90,6 +98,29 @@ class ExperimentResults:
             lacking = [a for a in self.expected_methods if (v, a) not in have]
             if lacking:
                 out.append(f"{self.name} ({v}): no complete run of {', '.join(lacking)}")
+            if self.expected_seeds:
+                short = [
+                    f"{a} ({have[v, a]})"
+                    for a in self.expected_methods
+                    if 0 < have.get((v, a), 0) < self.expected_seeds
+                ]
+                if short:
+                    out.append(
+                        f"{self.name} ({v}): fewer seeds than the {self.scale} scale's "
+                        f"{self.expected_seeds}: {', '.join(short)}"
+                    )
+        budgets = sorted({int(m["run_config"]["episodes"]) for m in self.manifests})
+        if len(budgets) > 1:
+            out.append(
+                f"{self.name}: runs of different budgets at the {self.scale} scale "
+                f"({', '.join(map(str, budgets))} episodes); curves are cut to the shortest"
+            )
+        for m in self.superseded:
+            out.append(
+                f"{self.name} ({m['scenario']}): {m['algorithm']} seed {m['seed']} has several "
+                f"complete runs; run {m['run_id']} is not used (another of a larger budget, or "
+                "later, is)"
+            )
         for m in self.failed:
             out.append(
                 f"{self.name} ({m['scenario']}): {m['algorithm']} seed {m['seed']} failed "
@@ -126,12 +157,34 @@ class Results:
         return [line for r in self.experiments.values() for line in r.missing()]
 
 
-def _expected(name: str) -> tuple[list[str], list[str]] | None:
+def _expected(name: str) -> ExperimentSpec | None:
     try:
-        spec = load_spec(name)
+        return load_spec(name)
     except SpecError:
         return None  # a stored experiment without a spec file here: expect what is stored
-    return list(spec.algorithms), [v.name for v in spec.variants]
+
+
+def _one_per_seed(
+    manifests: list[dict[str, Any]],
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """One run per (variant, method, seed): the largest budget, then the latest; and the rest.
+
+    Runs of one seed differ when made with other ``--episodes`` or another ugvbench version;
+    counting them as more seeds would overstate the evidence."""
+    best: dict[tuple[str, str, int], dict[str, Any]] = {}
+    rest = []
+    order = sorted(
+        manifests,
+        key=lambda m: (int(m["run_config"]["episodes"]), str(m["ended"])),
+        reverse=True,
+    )
+    for m in order:
+        key = (m["scenario"], m["algorithm"], int(m["seed"]))
+        if key in best:
+            rest.append(m)
+        else:
+            best[key] = m
+    return list(best.values()), rest
 
 
 def _empty() -> dict[str, pd.DataFrame]:
@@ -140,14 +193,15 @@ def _empty() -> dict[str, pd.DataFrame]:
 
 def load_experiment(root: Path, name: str, scale: str | None = None) -> ExperimentResults:
     """One experiment's complete runs at ``scale`` (by default the largest scale stored)."""
-    expected = _expected(name)
+    spec = _expected(name)
     store = ExperimentStore(root, name)
-    if expected is None and not store.dir.is_dir():
+    if spec is None and not store.dir.is_dir():
         raise SpecError(
             f"{name}: no such experiment (no spec in experiments/, no folder {store.dir}); "
             f"choose from {experiment_names()}"
         )
-    methods, variants = expected or ([], [])
+    methods = list(spec.algorithms) if spec else []
+    variants = [v.name for v in spec.variants] if spec else []
     if not store.dir.is_dir():
         return ExperimentResults(name, scale, _empty(), [], methods, variants)
     store.check_schema()
@@ -157,12 +211,9 @@ def load_experiment(root: Path, name: str, scale: str | None = None) -> Experime
     for m in complete:
         counts[str(m.get("scale"))] = counts.get(str(m.get("scale")), 0) + 1
     chosen = scale or next((s for s in _BY_SIZE if s in counts), None)
-    keep = [m for m in complete if m.get("scale") == chosen]
+    keep, superseded = _one_per_seed([m for m in complete if m.get("scale") == chosen])
     ids = {m["run_id"] for m in keep}
-    tables = {}
-    for t in TABLES:
-        df = store.read(t, strict=True)
-        tables[t] = df[df.run_id.isin(ids)].reset_index(drop=True)
+    tables = {t: store.read(t, strict=True, run_ids=ids) for t in TABLES}
     failed = [m for m in manifests if m.get("status") == "failed" and m.get("scale") == chosen]
     if not variants:  # no spec: expect what is stored
         variants = sorted({m["scenario"] for m in keep})
@@ -176,6 +227,8 @@ def load_experiment(root: Path, name: str, scale: str | None = None) -> Experime
         expected_variants=variants,
         failed=failed,
         other_scales={s: n for s, n in counts.items() if s != chosen},
+        expected_seeds=spec.scales[chosen].seeds if spec and chosen in SCALES else None,
+        superseded=superseded,
     )
 
 

@@ -69,11 +69,13 @@ def episodes_to_threshold(
     episodes: pd.DataFrame, threshold: float, window: int, metric: str = "return"
 ) -> pd.DataFrame:
     """Per run, the episode count at which the ``window``-episode trailing mean of ``metric``
-    first reaches ``threshold``; ``reached`` is False (and the score the budget) if never."""
+    first reaches ``threshold`` (full windows only); ``reached`` is False (and the score the
+    budget) if never."""
     rows = []
     for labels, g in episodes.sort_values("episode").groupby(RUN_LABELS, observed=True):
         curve = smoothed(g[metric].to_numpy(), window)
-        hit = np.flatnonzero(curve >= threshold)
+        first = min(window, len(curve)) - 1  # only full windows: one lucky episode is no level
+        hit = np.flatnonzero(curve[first:] >= threshold) + first
         reached = hit.size > 0
         score = int(g["episode"].iloc[hit[0]]) + 1 if reached else len(g)
         rows.append(

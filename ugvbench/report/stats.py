@@ -150,23 +150,8 @@ def probability_of_improvement(
     seed: int = 0,
 ) -> Interval:
     """The probability that a run of X scores above a run of Y, with a bootstrap interval
-    (both samples resampled independently)."""
-    a, b = _check(np.asarray(x), "x"), _check(np.asarray(y), "y")
-    estimate = float(_poi(a, b))
-    if a.size == 1 and b.size == 1:
-        return Interval(estimate, estimate, estimate, 2)
-    res = stats.bootstrap(
-        (a, b),
-        lambda u, v, axis=-1: _poi(np.moveaxis(u, axis, -1), np.moveaxis(v, axis, -1)),
-        n_resamples=RESAMPLES,
-        confidence_level=confidence,
-        method="percentile",
-        random_state=np.random.default_rng(seed),
-        vectorized=True,
-        paired=False,
-    )
-    ci = res.confidence_interval
-    return Interval(estimate, float(ci.low), float(ci.high), int(a.size + b.size))
+    (both samples resampled independently; a sample of one run stays that run)."""
+    return probability_of_improvement_across_tasks([x], [y], confidence, seed)
 
 
 def probability_of_improvement_across_tasks(
