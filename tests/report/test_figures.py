@@ -59,3 +59,29 @@ def test_paths_come_from_the_lowest_seed_and_hyperparameters_keep_change_points(
     h = extra_ga_hyperparameters(res)
     actor = h.figure.axes[0].lines[0]
     assert list(actor.get_xdata()) == [0, 50, 99]  # start, the change at 50, the end
+
+
+def test_comparison_figures_draw_every_method_in_the_spec_order(write_results):
+    from ugvbench.report.figures import extra_final_performance, fig06_return
+
+    from .conftest import FIVE
+
+    root = write_results("main-comparison", {"maddpg": 0.0, "ga-maddpg": 1.0}, seeds=2)
+    for name in ("generalisation-1", "generalisation-2"):
+        write_results(name, FIVE, seeds=2)
+    write_results("mobile-vs-fixed-bs", {"ga-maddpg": 1.0}, seeds=2)
+    res = load_results(
+        root, ["main-comparison", "generalisation-1", "generalisation-2", "mobile-vs-fixed-bs"]
+    )
+    d = fig06_return(res)
+    assert d.figure.legends[0].get_texts()[0].get_text() == "GA-MADDPG"  # spec order
+    assert [t.get_text() for t in d.figure.legends[0].get_texts()] == ["GA-MADDPG", "MADDPG"]
+    assert "trailing mean over 2 episodes" in d.caption  # a fiftieth of 100 episodes
+    f11 = fig11_mobile_vs_fixed(res)
+    assert [t.get_text() for t in f11.figure.axes[0].get_legend().get_texts()] == [
+        "mobile BS",
+        "fixed BS",
+    ]
+    final = extra_final_performance(res)
+    assert len(final.figure.axes) == 8  # three environments and the pooled row, two panels each
+    assert "min-max normalised" in final.figure.axes[6].get_title()

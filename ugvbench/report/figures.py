@@ -89,9 +89,13 @@ def _seeds_text(cs: Sequence[Curve]) -> str:
 
 def _band_text(cs: Sequence[Curve], unit: str) -> str:
     windows = sorted({c.window for c in cs})
-    w = "/".join(map(str, windows))
+    w = (
+        f"{windows[0]} {unit}"
+        if len(windows) == 1
+        else f"a fiftieth of each curve ({windows[0]}-{windows[-1]} {unit})"
+    )
     return (
-        f"Lines: IQM across {_seeds_text(cs)} of a trailing mean over {w} {unit}; bands: 95% "
+        f"Lines: IQM across {_seeds_text(cs)} of a trailing mean over {w}; bands: 95% "
         "percentile bootstrap interval across seeds (none with one seed)."
     )
 
