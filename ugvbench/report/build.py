@@ -119,6 +119,25 @@ def _made_from(results: Results) -> list[Table | Bullets | Paragraph]:
     ]
 
 
+def _runs_table(results: Results) -> Table:
+    """Every run the report used: what, which seed, its id, budget and when it ended."""
+    rows = [
+        [
+            name,
+            str(m["scenario"]),
+            method_label(str(m["algorithm"])),
+            str(m["seed"]),
+            str(m["run_id"]),
+            str(m["run_config"]["episodes"]),
+            str(m["ended"])[:19],
+        ]
+        for name, res in results.experiments.items()
+        for m in res.manifests
+    ]
+    header = ["experiment", "variant", "method", "seed", "run id", "episodes", "ended (UTC)"]
+    return Table(header, rows)
+
+
 def _claims_blocks(claims: list[ClaimResult]) -> list[Heading | Paragraph | Table | Bullets]:
     table = Table(
         ["#", "experiment", "the paper says", "the stored results give", "verdict", "why"],
@@ -204,6 +223,7 @@ def make_report(
         report.figures[entry.stem] = save_figure(drawing.figure, out, entry.stem, fmts)
         doc.add(Heading(entry.title, 3), _image(entry.stem, entry.title, drawing.caption, fmts))
 
+    doc.add(Heading("Runs used"), _runs_table(results))
     md = doc.to_markdown()
     page = doc.to_html(out, "ugvbench report")
     report.documents = [
