@@ -55,6 +55,11 @@ def test_every_figure_and_the_claims_from_synthetic_results(full_results, tmp_pa
     assert verdicts == {n: "supported" for n in range(1, 9)}, verdicts
     # provenance: what it was made from
     assert "| main-comparison | small | 30 |" in md and "ugvbench: 0.1.0" in md
+    runs = md.split("## Runs used")[1]
+    assert runs.count("| main-comparison | main |") == 30 and runs.count("| small") == 0
+    assert (
+        sum(line.startswith("| ") for line in runs.splitlines()) == 2 + 30 + 15 + 15 + 6
+    )  # header, rule, runs
     # the same results give the same documents
     again = tmp_path / "again"
     make_report(full_results, again)
