@@ -160,6 +160,10 @@ def combine(verdicts: Sequence[Verdict]) -> Verdict:
     return Verdict.INCONCLUSIVE
 
 
+#: What a claim's check gives: its parts, a one-line summary, what is missing, seeds per method.
+CheckResult = tuple[list[Part], str, list[str], dict[str, int]]
+
+
 @dataclass(frozen=True)
 class Claim:
     """A claim of the paper and the function that checks it."""
@@ -167,11 +171,7 @@ class Claim:
     number: int
     experiment: str
     paper: str
-    check: Callable[[ExperimentResults], tuple[list[Part], str, list[str], dict[str, int]]]
-
-
-def _label(name: str) -> str:
-    return method_label(name)
+    check: Callable[[ExperimentResults], CheckResult]
 
 
 def _order_parts(
@@ -183,7 +183,7 @@ def _order_parts(
             if w in ivs and loser in ivs and w != loser:
                 parts.append(
                     Part(
-                        f"{_label(w)} above {_label(loser)}",
+                        f"{method_label(w)} above {method_label(loser)}",
                         above(ivs[w], ivs[loser]),
                         f"{fmt_interval(ivs[w])} vs {fmt_interval(ivs[loser])}",
                     )
@@ -201,9 +201,7 @@ def _seeds(scores: pd.DataFrame, names: Sequence[str]) -> dict[str, int]:
 
 
 # --- the eight claims --------------------------------------------------------------------------
-def _highest(
-    res: ExperimentResults, best: str, rivals: Sequence[str]
-) -> tuple[list[Part], str, list[str], dict[str, int]]:
+def _highest(res: ExperimentResults, best: str, rivals: Sequence[str]) -> CheckResult:
     scores = final_scores(res.evals)
     ivs = intervals(scores)
     names = [best, *rivals]
@@ -212,18 +210,18 @@ def _highest(
     summary = "missing"
     if best in ivs:
         top = max(present, key=lambda r: ivs[r].estimate, default=None)
-        summary = f"{_label(best)} {fmt_interval(ivs[best])}"
+        summary = f"{method_label(best)} {fmt_interval(ivs[best])}"
         if top is not None:
-            summary += f"; best rival {_label(top)} {fmt_interval(ivs[top])}"
+            summary += f"; best rival {method_label(top)} {fmt_interval(ivs[top])}"
     return parts, summary, _needs(list(ivs), names), _seeds(scores, names)
 
 
-def _claim1(res: ExperimentResults) -> tuple[list[Part], str, list[str], dict[str, int]]:
+def _claim1(res: ExperimentResults) -> CheckResult:
     rivals = [m for m in res.expected_methods if m != "ga-maddpg"]
     return _highest(res, "ga-maddpg", rivals)
 
 
-def _claim2(res: ExperimentResults) -> tuple[list[Part], str, list[str], dict[str, int]]:
+def _claim2(res: ExperimentResults) -> CheckResult:
     names = ["ga-maddpg", "maddpg", "r-maddpg"]
     ep = res.episodes[res.episodes.algorithm.isin(names)]
     missing = _needs(list(ep.algorithm.unique()), names)
@@ -245,17 +243,17 @@ def _claim2(res: ExperimentResults) -> tuple[list[Part], str, list[str], dict[st
         if "ga-maddpg" in ivs and rival in ivs:
             parts.append(
                 Part(
-                    f"{_label('ga-maddpg')} faster than {_label(rival)}",
+                    f"{method_label('ga-maddpg')} faster than {method_label(rival)}",
                     above(_negated(ivs["ga-maddpg"]), _negated(ivs[rival])),
                     f"{fmt_interval(ivs['ga-maddpg'])} vs {fmt_interval(ivs[rival])} episodes",
                 )
             )
     never = hits.groupby("algorithm", observed=True)["reached"].apply(lambda r: int((~r).sum()))
-    censored = ", ".join(f"{_label(a)} {n}" for a, n in never.items() if n)
+    censored = ", ".join(f"{method_label(a)} {n}" for a, n in never.items() if n)
     summary = (
         f"episodes until the {window}-episode mean return reaches {fmt(level)} "
         f"({CONVERGED_SHARE:.0%} of the way from {fmt(start)} to the worst final {fmt(end)}): "
-        + "; ".join(f"{_label(a)} {fmt_interval(i)}" for a, i in ivs.items())
+        + "; ".join(f"{method_label(a)} {fmt_interval(i)}" for a, i in ivs.items())
         + (f" (runs that never reach it count their budget: {censored})" if censored else "")
     )
     return parts, summary, missing, _seeds(hits, names)
@@ -265,7 +263,7 @@ def _negated(i: Interval) -> Interval:
     return Interval(-i.estimate, -i.high, -i.low, i.n)
 
 
-def _claim3(res: ExperimentResults) -> tuple[list[Part], str, list[str], dict[str, int]]:
+def _claim3(res: ExperimentResults) -> CheckResult:
     winners = ["maddpg", "r-maddpg"]
     losers = ["masac", "mappo", "rmappo", "mad3pg", "mqmix"]
     scores = final_scores(res.evals)
@@ -284,7 +282,7 @@ def _change(res: ExperimentResults, algorithm: str, metric: str) -> tuple[Interv
     return bootstrap_ci(change, iqm), bootstrap_ci(last.to_numpy(), iqm)
 
 
-def _claim4(res: ExperimentResults) -> tuple[list[Part], str, list[str], dict[str, int]]:
+def _claim4(res: ExperimentResults) -> CheckResult:
     name = "ga-maddpg"
     ep = res.episodes[res.episodes.algorithm == name]
     if ep.empty:
@@ -319,17 +317,17 @@ def _claim4(res: ExperimentResults) -> tuple[list[Part], str, list[str], dict[st
     return parts, summary, [], {name: int(ep.run_id.nunique())}
 
 
-def _claim6(res: ExperimentResults) -> tuple[list[Part], str, list[str], dict[str, int]]:
+def _claim6(res: ExperimentResults) -> CheckResult:
     rivals = [m for m in res.expected_methods if m != "ga-maddpg"]
     parts, summary, missing, seeds = _highest(res, "ga-maddpg", rivals)
     ivs = intervals(final_scores(res.evals))
     parts += _order_parts(ivs, ["maddpg"], [m for m in rivals if m != "maddpg"])
     if "maddpg" in ivs:
-        summary += f"; {_label('maddpg')} {fmt_interval(ivs['maddpg'])}"
+        summary += f"; {method_label('maddpg')} {fmt_interval(ivs['maddpg'])}"
     return parts, summary, missing, seeds
 
 
-def _claim7(res: ExperimentResults) -> tuple[list[Part], str, list[str], dict[str, int]]:
+def _claim7(res: ExperimentResults) -> CheckResult:
     ep = res.episodes[res.episodes.algorithm == "ga-maddpg"]
     variants = ["mobile-bs", "fixed-bs"]
     missing = _needs(list(ep.scenario.unique()), variants)
@@ -351,7 +349,7 @@ def _claim7(res: ExperimentResults) -> tuple[list[Part], str, list[str], dict[st
     return parts, "; ".join(numbers) or "missing", [f"variant {v}" for v in missing], seeds
 
 
-def _claim8(res: ExperimentResults) -> tuple[list[Part], str, list[str], dict[str, int]]:
+def _claim8(res: ExperimentResults) -> CheckResult:
     name = "ga-maddpg"
     changes = loss_change(res.updates[res.updates.algorithm == name])
     if changes.empty:
