@@ -358,6 +358,12 @@ def report(
     fmt: Annotated[
         list[str], typer.Option("--format", help="Figure formats (PNG is always written).")
     ] = ["png", "pdf"],  # noqa: B006 - typer reads the default
+    jobs: Annotated[
+        int | None,
+        typer.Option(
+            help="Processes drawing figures [default: up to 2, the cores there are].", min=1
+        ),
+    ] = None,
 ) -> None:
     """Every figure and the paper's claims, from the stored results alone."""
     from ugvbench.experiment.spec import SpecError
@@ -372,7 +378,8 @@ def report(
             experiments,
             scale,
             tuple(fmt),
-            on_figure=lambda stem: console.print(f"[dim]drawing {stem}[/dim]"),
+            on_figure=lambda stem: console.print(f"[dim]drew {stem}[/dim]"),
+            jobs=jobs,
         )
     except (SpecError, StoreError, ValueError) as err:
         console.print(f"[red]error:[/red] {err}")

@@ -60,14 +60,19 @@ def test_every_figure_and_the_claims_from_synthetic_results(full_results, tmp_pa
     assert (
         sum(line.startswith("| ") for line in runs.splitlines()) == 2 + 30 + 15 + 15 + 6
     )  # header, rule, runs
-    # the same results give the same documents
+    # the same results give the same documents, drawn in one process or in two
     again = tmp_path / "again"
-    make_report(full_results, again)
+    make_report(full_results, again, jobs=1 if made.jobs > 1 else 2)
     assert (again / "report.md").read_text() == md
+    for stem in STEMS:
+        png = f"{stem}.png"
+        assert (again / png).read_bytes() == (out / png).read_bytes(), png
 
 
 def test_missing_experiments_are_reported_and_the_rest_is_drawn(tmp_path):
     root = write_synthetic(tmp_path / "results", "main-comparison", {"ga-maddpg": 1.0}, seeds=2)
+    with pytest.raises(ValueError, match="jobs: must be at least 1"):
+        make_report(root, tmp_path / "out", jobs=0)
     made = make_report(root, tmp_path / "out")
     assert set(made.missing_figures) == {
         "fig09-generalisation-1",

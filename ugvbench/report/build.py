@@ -9,7 +9,11 @@ Nothing is trained; bootstrap draws are seeded, so the same results give the sam
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import multiprocessing as mp
+import os
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -50,6 +54,7 @@ class ReportOutput:
     missing: list[str] = field(default_factory=list)
     claims: list[ClaimResult] = field(default_factory=list)
     documents: list[Path] = field(default_factory=list)
+    jobs: int = 1
 
 
 def _seeds(res: ExperimentResults) -> str:
@@ -171,12 +176,16 @@ def make_report(
     scale: str | None = None,
     formats: Sequence[str] = ("png", "pdf"),
     on_figure: Callable[[str], None] | None = None,
+    jobs: int | None = None,
 ) -> ReportOutput:
     """Write every figure, ``report.md`` and ``report.html`` into ``out``.
 
     ``experiments``: by default every spec in ``experiments/``; ``scale``: by default the
-    largest scale stored per experiment; ``on_figure(stem)`` is called before each figure.
+    largest scale stored per experiment; ``on_figure(stem)`` is called as each figure is
+    done; ``jobs``: processes drawing figures (default: up to 2, the cores there are).
     """
+    if jobs is not None and jobs < 1:
+        raise ValueError(f"jobs: must be at least 1, got {jobs}")
     fmts = check_formats(formats)
     if "png" not in fmts:
         fmts = ("png", *fmts)  # the documents show PNGs
@@ -200,28 +209,18 @@ def make_report(
     doc.add(Heading("The paper's claims"), *_claims_blocks(report.claims))
 
     doc.add(Heading("Figures"))
-    if on_figure is not None:
-        on_figure("fig02/fig04 (environment)")
-    paths = write_radio_figures(out, formats=fmts)
-    for stem, title, caption in ENVIRONMENT_FIGURES:
-        report.figures[stem] = [p for p in paths if p.stem == stem]
+    report.jobs = jobs if jobs is not None else min(2, os.cpu_count() or 1)
+    drawn = _draw_all(results, out, fmts, report.jobs, on_figure)
+    for stem, title, caption in ENVIRONMENT_FIGURES:  # drawn by the first job
+        report.figures[stem] = [out / f"{stem}.{f}" for f in fmts]
         doc.add(Heading(title, 3), _image(stem, title, caption, fmts))
-    for entry in FIGURES:
-        if on_figure is not None:
-            on_figure(entry.stem)
-        try:
-            drawing = entry.draw(results)
-        except MissingData as err:
-            report.missing_figures[entry.stem] = str(err)
-            doc.add(Heading(entry.title, 3), Paragraph(f"Not drawn: {err}."))
+    for job in drawn:
+        if job.missing is not None:
+            report.missing_figures[job.stem] = job.missing
+            doc.add(Heading(job.title, 3), Paragraph(f"Not drawn: {job.missing}."))
             continue
-        except (ValueError, KeyError, IndexError) as err:  # one bad figure spoils no other
-            why = f"drawing failed ({type(err).__name__}: {err}); please report this"
-            report.missing_figures[entry.stem] = why
-            doc.add(Heading(entry.title, 3), Paragraph(f"Not drawn: {why}."))
-            continue
-        report.figures[entry.stem] = save_figure(drawing.figure, out, entry.stem, fmts)
-        doc.add(Heading(entry.title, 3), _image(entry.stem, entry.title, drawing.caption, fmts))
+        report.figures[job.stem] = job.paths
+        doc.add(Heading(job.title, 3), _image(job.stem, job.title, job.caption, fmts))
 
     doc.add(Heading("Runs used"), _runs_table(results))
     md = doc.to_markdown()
@@ -231,6 +230,71 @@ def make_report(
         atomic_write(out / "report.html", lambda p: p.write_text(page)),
     ]
     return report
+
+
+@dataclass(frozen=True)
+class _Drawn:
+    """A figure job's outcome: the files written, or why none were."""
+
+    stem: str
+    title: str
+    caption: str = ""
+    paths: list[Path] = field(default_factory=list)
+    missing: str | None = None
+
+
+#: What the figure jobs share; set before a pool of forked workers starts, which inherit it.
+_SHARED: dict[str, object] = {}
+
+
+def _job(index: int) -> _Drawn:
+    """Figure job ``index``: -1 the two environment figures, else ``FIGURES[index]``."""
+    results, out, fmts = _SHARED["results"], _SHARED["out"], _SHARED["formats"]
+    assert isinstance(results, Results) and isinstance(out, Path) and isinstance(fmts, tuple)
+    if index < 0:
+        write_radio_figures(out, formats=fmts)
+        return _Drawn("fig02-radio-map, fig04-site-layout", "environment figures")
+    entry = FIGURES[index]
+    try:
+        drawing = entry.draw(results)
+    except MissingData as err:
+        return _Drawn(entry.stem, entry.title, missing=str(err))
+    except (ValueError, KeyError, IndexError) as err:  # one bad figure spoils no other
+        why = f"drawing failed ({type(err).__name__}: {err}); please report this"
+        return _Drawn(entry.stem, entry.title, missing=why)
+    paths = save_figure(drawing.figure, out, entry.stem, fmts)
+    return _Drawn(entry.stem, entry.title, drawing.caption, paths)
+
+
+def _draw_all(
+    results: Results,
+    out: Path,
+    fmts: tuple[str, ...],
+    jobs: int,
+    on_figure: Callable[[str], None] | None,
+) -> list[_Drawn]:
+    """Every figure, the result figures in :data:`FIGURES` order (environment figures first).
+
+    Matplotlib renders on one core, so the figures are spread over ``jobs`` forked
+    processes (they inherit the loaded results; each figure is a pure function of them, so
+    the files do not depend on ``jobs``). Where fork is not available, they are drawn here.
+    """
+    _SHARED.update(results=results, out=out, formats=fmts)
+    indices = [-1, *range(len(FIGURES))]
+    done: list[_Drawn] = []
+    try:
+        with ExitStack() as stack:
+            run: Callable[..., Iterable[_Drawn]] = map
+            if jobs > 1 and "fork" in mp.get_all_start_methods():
+                pool = ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork"))
+                run = stack.enter_context(pool).map
+            for d in run(_job, indices):  # in order, as each is done
+                done.append(d)
+                if on_figure is not None:
+                    on_figure(d.stem)
+    finally:
+        _SHARED.clear()
+    return done[1:]
 
 
 def _image(stem: str, title: str, caption: str, fmts: Sequence[str]) -> Image:
