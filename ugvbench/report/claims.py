@@ -232,8 +232,7 @@ def _claim2(res: ExperimentResults) -> CheckResult:
     end = min(i.estimate for i in last.values())
     if end <= start:
         part = Part("any of them improves", Verdict.INCONCLUSIVE, "no learning to time")
-        seeds = {a: int(g.run_id.nunique()) for a, g in ep.groupby("algorithm", observed=True)}
-        return [part], f"no method improves on its start ({fmt(start)})", missing, seeds
+        return [part], f"no method improves on its start ({fmt(start)})", missing, _seeds(ep, names)
     level = start + CONVERGED_SHARE * (end - start)
     window = smoothing_window(res.budget())
     hits = episodes_to_threshold(ep, level, window)
@@ -293,11 +292,12 @@ def _claim4(res: ExperimentResults) -> CheckResult:
         ("collisions", "collisions fall", False),
         ("outside", "outside times fall", False),
     )
+    finals = {}
     for metric, what, rises in trends:
-        change, _ = _change(res, name, metric)
+        change, finals[metric] = _change(res, name, metric)
         parts.append(Part(what, sign(change, rises), f"change {fmt_interval(change)}"))
+    final = finals["outside"]
     start = float(iqm(window_scores(ep, "outside", "first")["score"]))
-    _, final = _change(res, name, "outside")
     bound = NEAR_ZERO * start
     near = (
         Verdict.SUPPORTED

@@ -186,7 +186,7 @@ def fig07_critic_loss(results: Results) -> Drawing:
     with style_context():
         fig = new_figure(figsize=(9.0, 3.2), layout="constrained")
         left, right = fig.subplots(1, 2)
-        n_ugvs = len(agents) - 1
+        n_ugvs = res.env_config(ga.run_id.iloc[0]).n_ugvs if not ga.empty else 0
         for k, c in enumerate(per_agent):
             name = f"UGV {c.label}" if int(c.label) < n_ugvs else "mobile BS"
             _band(left, c, f"C{k}", name)

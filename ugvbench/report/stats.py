@@ -64,6 +64,34 @@ def _check(x: np.ndarray, what: str) -> np.ndarray:
     return x
 
 
+def _scipy_percentile_ci(
+    x: np.ndarray,
+    statistic: Callable[..., np.ndarray | float],
+    confidence: float,
+    seed: int,
+    axis: int = -1,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``scipy.stats.bootstrap``'s seeded percentile interval of ``statistic`` over ``axis``."""
+    res = stats.bootstrap(
+        (x,),
+        statistic,
+        n_resamples=RESAMPLES,
+        confidence_level=confidence,
+        method="percentile",
+        random_state=np.random.default_rng(seed),
+        vectorized=True,
+        axis=axis,
+    )
+    return res.confidence_interval.low, res.confidence_interval.high
+
+
+def _percentiles(draws: np.ndarray, confidence: float) -> tuple[float, float]:
+    """The percentile interval of hand-made bootstrap ``draws``."""
+    alpha = (1.0 - confidence) / 2
+    low, high = np.quantile(draws, [alpha, 1.0 - alpha])
+    return float(low), float(high)
+
+
 def bootstrap_ci(
     scores: Sequence[float] | np.ndarray,
     statistic: Callable[..., np.ndarray | float] = iqm,
@@ -80,19 +108,10 @@ def bootstrap_ci(
     estimate = float(statistic(x))
     if x.size == 1:
         return Interval(estimate, estimate, estimate, 1)
-    rng = np.random.default_rng(seed)
     if tasks is None:
-        res = stats.bootstrap(
-            (x,),
-            statistic,
-            n_resamples=RESAMPLES,
-            confidence_level=confidence,
-            method="percentile",
-            random_state=rng,
-            vectorized=True,
-        )
-        ci = res.confidence_interval
-        return Interval(estimate, float(ci.low), float(ci.high), int(x.size))
+        low, high = _scipy_percentile_ci(x, statistic, confidence, seed)
+        return Interval(estimate, float(low), float(high), int(x.size))
+    rng = np.random.default_rng(seed)
     labels = np.asarray(tasks)
     if labels.shape != x.shape:
         raise ValueError(f"tasks: need one label per score, got {labels.shape} for {x.shape}")
@@ -101,9 +120,8 @@ def bootstrap_ci(
     for k in range(RESAMPLES):
         sample = np.concatenate([g[rng.integers(0, g.size, g.size)] for g in groups])
         draws[k] = statistic(sample)
-    alpha = (1.0 - confidence) / 2
-    low, high = np.quantile(draws, [alpha, 1.0 - alpha])
-    return Interval(estimate, float(low), float(high), int(x.size))
+    low, high = _percentiles(draws, confidence)
+    return Interval(estimate, low, high, int(x.size))
 
 
 def bootstrap_band(
@@ -123,18 +141,8 @@ def bootstrap_band(
     estimate = np.asarray(statistic(x, axis=0), dtype=np.float64)
     if x.shape[0] == 1:
         return estimate, estimate.copy(), estimate.copy()
-    res = stats.bootstrap(
-        (x,),
-        statistic,
-        n_resamples=RESAMPLES,
-        confidence_level=confidence,
-        method="percentile",
-        random_state=np.random.default_rng(seed),
-        vectorized=True,
-        axis=0,
-    )
-    ci = res.confidence_interval
-    return estimate, np.asarray(ci.low, dtype=np.float64), np.asarray(ci.high, dtype=np.float64)
+    low, high = _scipy_percentile_ci(x, statistic, confidence, seed, axis=0)
+    return estimate, np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
 
 
 def _poi(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:
@@ -175,7 +183,6 @@ def probability_of_improvement_across_tasks(
         ra = a[rng.integers(0, a.size, (RESAMPLES, a.size))]
         rb = b[rng.integers(0, b.size, (RESAMPLES, b.size))]
         draws += _poi(ra, rb) / len(xs)
-    alpha = (1.0 - confidence) / 2
-    low, high = np.quantile(draws, [alpha, 1.0 - alpha])
+    low, high = _percentiles(draws, confidence)
     n = sum(a.size + b.size for a, b in zip(xs, ys, strict=True))
-    return Interval(estimate, float(low), float(high), int(n))
+    return Interval(estimate, low, high, int(n))
