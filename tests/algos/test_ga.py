@@ -166,7 +166,7 @@ def test_weights_are_mean_records_with_a_population_mean_prior() -> None:
     assert ga.fitness()[2] == 0.0 and ga.fitness()[0] == ga.fitness().max()
 
 
-def test_evolve_carries_the_elites_records() -> None:
+def test_evolve_clears_the_records_and_starts_with_the_best_elite() -> None:
     ga = controller(elite=2)
     for i, w in enumerate([0.1, 0.5, 0.3, 0.2]):
         ga.active = i
@@ -174,24 +174,65 @@ def test_evolve_carries_the_elites_records() -> None:
     genome = ga.evolve()
     assert ga.generation == 1
     np.testing.assert_array_equal(ga.population[:2], POP[[1, 2]])
-    np.testing.assert_array_equal(ga.counts, [1, 1, 0, 0])
-    np.testing.assert_allclose(ga.weights, [0.5, 0.3, 0.4, 0.4])  # children: the prior
-    np.testing.assert_array_equal(genome, ga.population[ga.active])
-    assert ga.active != 1  # the lightest (elite 1, weight 0.3) has fitness 0: never active
+    np.testing.assert_array_equal(ga.counts, [0, 0, 0, 0])  # every genome measured afresh
+    assert ga.active == 0  # the best elite, genome 1 of the old population
+    np.testing.assert_array_equal(genome, POP[1])
 
 
-def test_next_active_genome_is_sampled_by_fitness() -> None:
-    picks = []
-    for seed in range(300):
-        ga = controller(elite=2, seed=seed)
-        for i, w in enumerate([0.1, 0.5, 0.3, 0.2]):
+def test_an_unmeasured_genome_is_never_an_elite() -> None:
+    # genome 3 was never measured: its prior (0.3, the mean of 0.1 and 0.5) beats genome 0's
+    # 0.1, but it must not survive unchanged
+    for seed in range(20):
+        ga = controller(elite=3, seed=seed, mutation_prob=0.0)
+        for i, w in [(0, 0.1), (1, 0.5)]:
             ga.active = i
             ga.record(w)
-        ga.evolve()
-        picks.append(ga.active)
-    freq = np.bincount(picks, minlength=4) / len(picks)
-    # fitness on weights (0.5, 0.3, 0.4, 0.4): proportional to (0.2, 0, 0.1, 0.1)
-    np.testing.assert_allclose(freq, [0.5, 0.0, 0.25, 0.25], atol=0.08)
+        new_weights = ga.weights
+        assert new_weights[3] > new_weights[0]
+        _, elites = next_generation(
+            POP, new_weights, ga.fitness(), np.random.default_rng(seed), elite=3,
+            mutation_prob=0.0, low=LOW, high=HIGH, integer=INTEGER,
+            measured=ga.counts > 0,
+        )  # fmt: skip
+        np.testing.assert_array_equal(elites, [1, 0])  # only the measured, best first
+
+
+def test_elite_ties_are_broken_at_random_not_by_index() -> None:
+    weights = np.array([0.2, 0.2, 0.1, 0.1])
+    fitness = eq20_fitness(1.0 - weights)
+    firsts = [
+        next_generation(
+            POP, weights, fitness, np.random.default_rng(seed), elite=1, mutation_prob=0.0,
+            low=LOW, high=HIGH, integer=INTEGER,
+        )[1][0]
+        for seed in range(200)
+    ]  # fmt: skip
+    assert set(firsts) == {0, 1}
+    assert 0.35 < np.mean(np.array(firsts) == 0) < 0.65
+
+
+def visits(seed: int, n: int) -> list[int]:
+    """The active genomes of ``n`` measurements, one per rotation."""
+    ga, seen = controller(seed=seed), []
+    for _ in range(n):
+        seen.append(ga.active)
+        ga.record(0.1)
+        ga.rotate()
+    return seen
+
+
+def test_rotation_measures_every_genome_of_a_generation() -> None:
+    seen = visits(1, 8)  # two measurements each
+    assert set(seen[:4]) == set(seen[4:]) == {0, 1, 2, 3}  # each once before any twice
+    orders = {tuple(visits(seed, 4)) for seed in range(10)}
+    assert len(orders) > 1  # ties go at random, not by index
+
+
+def test_a_generation_without_measurements_keeps_the_population() -> None:
+    ga = controller(mutation_prob=1.0)
+    ga.evolve()
+    assert ga.generation == 1
+    np.testing.assert_array_equal(ga.population, POP)
 
 
 def test_controller_is_deterministic() -> None:
@@ -199,7 +240,9 @@ def test_controller_is_deterministic() -> None:
         ga = controller(seed=seed, mutation_prob=0.3)
         out = []
         for g in range(5):
-            ga.record(0.1 * (g % 3) + 0.01 * ga.active)
+            for _ in range(4):
+                ga.record(0.1 * (g % 3) + 0.01 * ga.active)
+                ga.rotate()
             out.append(ga.evolve())
         return np.array(out)
 

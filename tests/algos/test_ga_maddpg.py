@@ -38,9 +38,9 @@ def test_config_defaults() -> None:
     c = GAMADDPGConfig()
     assert c.update_population_rate == 100  # Table 1
     assert c.fitness == "update"
-    assert (c.actor_lr, c.critic_lr, c.batch_size, c.gamma) == (1e-4, 1e-4, 512, 0.99)
+    assert (c.actor_lr, c.critic_lr, c.batch_size, c.gamma) == (1e-4, 1e-3, 512, 0.99)
     assert len(c.population) == len(SPREAD) == 8
-    assert c.population[0] == (1e-4, 1e-4, 0.01, 512.0, 0.1)  # Table 1's genome comes first
+    assert c.population[0] == (1e-4, 1e-3, 0.01, 512.0, 0.1)  # the defaults come first
     assert len(set(c.population)) == 8
     low, high = np.array(c.bounds).T
     assert np.all((np.array(c.population) >= low) & (np.array(c.population) <= high))
@@ -112,7 +112,7 @@ def test_contribution_is_the_relative_drop_of_the_critic_loss() -> None:
 
 
 def test_weight_is_the_mean_contribution_and_records_carry_it() -> None:
-    learner = make()
+    learner = make(measure_steps=4)
     contributions = []
     for seed in range(4):
         out = learner.update(batch(seed))
@@ -123,6 +123,20 @@ def test_weight_is_the_mean_contribution_and_records_carry_it() -> None:
     records = learner.records(out)
     assert [r["agent"] for r in records] == [0, 1]
     np.testing.assert_allclose([r["contribution"] for r in records], out["contribution"])
+    assert records[0]["hp_critic_lr"] == GAMADDPGConfig().population[0][1]
+
+
+def test_every_genome_is_measured_within_a_generation() -> None:
+    learner = make(measure_steps=2)
+    in_force = []
+    for seed in range(16):  # 8 genomes x 2 steps
+        out = learner.update(batch(seed))
+        in_force.append(tuple(float(out[f"hp_{g}"][0]) for g in GENES))
+    np.testing.assert_array_equal(learner.ga.counts, np.full(8, 2))
+    assert in_force[0::2] == in_force[1::2]  # a genome holds for measure_steps steps
+    assert set(in_force) == {tuple(g) for g in learner.ga.population.tolist()}
+    # the records say which genes each step ran with; the learner's config follows the genome
+    assert learner.hyperparameters() == genome_dict(learner)
 
 
 def test_contribution_does_not_change_the_update() -> None:
@@ -173,7 +187,7 @@ def test_a_batch_crossing_several_multiples_runs_that_many_generations() -> None
 
 
 def test_genome_switch_keeps_adam_state() -> None:
-    learner = make(mutation_prob=0.5)
+    learner = make(mutation_prob=0.5, measure_steps=1)
     for seed in range(3):
         learner.update(batch(seed))
     opts = (learner.actor_opt, learner.critic_opt)
@@ -187,6 +201,8 @@ def test_genome_switch_keeps_adam_state() -> None:
 
     lr_changed = False
     for generation in range(1, 11):
+        for seed in range(8):  # every genome measured, so the generation selects
+            learner.update(batch(10 * generation + seed))
         before, lr = snapshot(), learner.config.actor_lr
         learner.end_episodes(100 * generation, np.zeros(1))
         assert learner.ga.generation == generation
@@ -220,23 +236,27 @@ def small_run(algorithm: str, episodes: int, **overrides) -> pd.DataFrame:
     return result.episodes, result.updates
 
 
-def test_before_the_first_generation_it_trains_exactly_as_maddpg() -> None:
-    ga, ga_updates = small_run("ga-maddpg", 64)
+def test_on_genome_zero_alone_it_trains_exactly_as_maddpg() -> None:
+    ga, ga_updates = small_run("ga-maddpg", 64, measure_steps=10**9)
     plain, _ = small_run("maddpg", 64)
     assert len(ga_updates) > 0
     np.testing.assert_array_equal(ga["return"].to_numpy(), plain["return"].to_numpy())
 
 
-def test_runs_switch_genomes_only_at_generations_and_are_deterministic() -> None:
-    episodes, updates = small_run("ga-maddpg", 128, update_population_rate=40)
-    again, _ = small_run("ga-maddpg", 128, update_population_rate=40)
+def test_runs_rotate_genomes_every_measure_steps_and_are_deterministic() -> None:
+    episodes, updates = small_run("ga-maddpg", 128, update_population_rate=40, measure_steps=3)
+    again, again_updates = small_run("ga-maddpg", 128, update_population_rate=40, measure_steps=3)
     pd.testing.assert_frame_equal(
         episodes.drop(columns="wall_s"), again.drop(columns="wall_s"), check_exact=True
     )
-    hp = episodes[[f"hp_{g}" for g in GENES]].to_numpy()
-    changes = set(episodes.episode[1:][np.any(hp[1:] != hp[:-1], axis=1)].tolist())
-    assert changes and changes <= {48, 80}  # after the batches that reached 40 and 80
-    assert "contribution" in updates.columns
+    pd.testing.assert_frame_equal(updates, again_updates, check_exact=True)
+    steps = updates[updates.agent == 0].sort_values("update")
+    genes = steps[[f"hp_{g}" for g in GENES]].to_numpy()
+    assert len({tuple(g) for g in genes.tolist()}) > 2  # more than one genome measured
+    # a genome holds for 3 steps (a generation may cut it short; a genome drawn twice in a
+    # row, or two equal genomes, read as one longer run)
+    change = np.flatnonzero(np.any(genes[1:] != genes[:-1], axis=1)) + 1
+    assert len(change) > 10 and np.mean(np.diff(change) == 3) > 0.8
     assert np.isfinite(updates.contribution).all()
 
 

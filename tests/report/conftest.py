@@ -70,6 +70,11 @@ def _tables(
                 1.0 + 9.0 * np.exp(-u.ravel() / 5.0) if not worsening else np.exp(u.ravel() / 20)
             ),
             "actor_loss": -1.0,
+            "hp_actor_lr": np.where(u.ravel() < UPDATES // 2, 1e-4, 1.2e-4),
+            "hp_critic_lr": 1e-3,
+            "hp_tau": 0.01,
+            "hp_batch_size": 512.0,
+            "hp_noise_std": 0.1,
         }
     )
     rounds = []

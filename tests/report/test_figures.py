@@ -48,7 +48,7 @@ def test_training_metrics_band_and_caption(write_results):
     assert "3 seeds" in d.caption and "small scale" in d.caption
 
 
-def test_paths_come_from_the_lowest_seed_and_hyperparameters_keep_change_points(write_results):
+def test_paths_come_from_the_lowest_seed_and_hyperparameters_follow_the_genes(write_results):
     res = load_results(
         write_results("main-comparison", {"ga-maddpg": 1.0}, seeds=2), ["main-comparison"]
     )
@@ -57,8 +57,10 @@ def test_paths_come_from_the_lowest_seed_and_hyperparameters_keep_change_points(
     ugv = d.figure.axes[0].lines[1]  # after the sites: the first UGV path
     np.testing.assert_allclose(ugv.get_xdata()[[0, -1]], [-0.5, 0.0])
     h = extra_ga_hyperparameters(res)
-    actor = h.figure.axes[0].lines[0]
-    assert list(actor.get_xdata()) == [0, 50, 99]  # start, the change at 50, the end
+    actor = h.figure.axes[0].lines[0]  # seed 0: the median gene per span of gradient steps
+    values = actor.get_ydata()
+    assert values[0] == 1e-4 and values[-1] == 1.2e-4  # the change half-way is followed
+    assert len(h.figure.axes[0].lines) == 2  # one line per seed
 
 
 def test_comparison_figures_draw_every_method_in_the_spec_order(write_results):

@@ -146,7 +146,10 @@ class Learner(ABC):
         self.seed = seed
         self.transitions = 0
         self.updates = 0
-        self._record_keys = frozenset(RECORD_COLUMNS[2:]) | frozenset(self.record_columns)
+        # a record may also carry the hyperparameters in force for its step (``hp_<name>``),
+        # where they change within a batch of episodes (GA-MADDPG); the loop's otherwise
+        hp = frozenset(f"hp_{k}" for k in self.hyperparameter_names)
+        self._record_keys = frozenset(RECORD_COLUMNS[2:]) | frozenset(self.record_columns) | hp
         seeds = np.random.SeedSequence([seed, 0x5EED])
         self.rng = np.random.default_rng(seeds)
         torch.manual_seed(int(seeds.generate_state(1)[0]))

@@ -4,16 +4,22 @@ Pure numpy with one seeded ``np.random.Generator``; it knows nothing of torch or
 A population of P genomes, real vectors in a box ``low <= k <= high`` (eq. 18), some genes
 integer. One genome is *active* at a time; while it is, the learner :meth:`~GeneticController.
 record`s values for it (GA-MADDPG: each gradient step's contribution to the update; the
-ablation: episode returns). A genome's weight w_i is the mean of its records; a genome never
-active has the *prior* weight: the mean weight of the genomes of the population that have been
-active (0 while none has), so that it can still be selected.
+ablation: episode returns). A genome's weight w_i is the mean of its records; a genome not yet
+measured has the *prior* weight: the mean weight of the genomes that have been (0 while none
+has), so that it can still be a parent, but never an elite.
+
+Within a generation the learner calls :meth:`GeneticController.rotate` every few
+measurements (GA-MADDPG: every ``measure_steps`` gradient steps): the genome measured least so
+far in the generation becomes active (ties at random), so that every genome of the population
+is measured, not only the one that happened to be active.
 
 One generation (:meth:`GeneticController.evolve`):
 
     objective  O_i = c - w_i  >= 0, to minimise        (c = ``ceiling``; see below)
     fitness    F_i = V - P O_i / sum_j O_j,   V = max_j P O_j / sum_j O_j        (paper eq. 20)
                    = P (w_i - min_j w_j) / sum_j (c - w_j)
-    elitism    the k genomes of largest weight survive unchanged, with their records
+    elitism    the k genomes of largest weight *among those measured* survive unchanged
+               (ties at random, never by index); fewer than k if fewer were measured
     selection  the other P - k are children of parents drawn with probability F_i / sum_j F_j
                (roulette, with replacement; uniform when every F_i = 0)
     crossover  each pair of parents (a, b) gives two children: ``uniform``: each gene from a or
@@ -23,8 +29,10 @@ One generation (:meth:`GeneticController.evolve`):
     mutation   each child gene, with probability ``mutation_prob``, is multiplied by 0.8 or 1.2
                (equally likely), then clipped to [low, high]; integer genes are rounded
 
-and the next active genome is *sampled* by fitness (roulette) from the new population, so that
-children, whose weight is the prior, get tried.
+Every genome's records are then cleared, so each generation's weights are measured afresh
+(elites included), and the best elite (the genome selected by weight) is active first. A
+generation in which nothing was measured (before learning starts) leaves the population as it
+is: there is nothing to select on.
 
 Eq. 20 is the paper's own choice of fitness mapping ("for this study, V is chosen as the maximum
 value of the second term": the worst genome gets fitness 0); eq. 19, 1 / (1 + f), is the other
@@ -124,18 +132,26 @@ def next_generation(
     high: np.ndarray,
     integer: np.ndarray | None = None,
     mode: str = "uniform",
+    measured: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The next population (P, G) and the old indices of its first ``elite`` rows, the elites
-    (largest weight first, ties to the lower index); the other rows are mutated children of
-    roulette-selected parents."""
+    """The next population (P, G) and the old indices of its first rows, the elites: the
+    ``elite`` genomes of largest weight among the ``measured`` ones (all, if None), largest
+    first, ties in a random order; the other rows are mutated children of roulette-selected
+    parents."""
     pop = np.asarray(population, dtype=np.float64)
     p = len(pop)
-    elites = np.argsort(-np.asarray(weights, dtype=np.float64), kind="stable")[:elite]
+    order = rng.permutation(p)  # a random order first: ties are not broken by index
+    w = np.asarray(weights, dtype=np.float64)[order]
+    ranked = order[np.argsort(-w, kind="stable")]
+    if measured is not None:
+        ranked = ranked[np.asarray(measured, bool)[ranked]]
+    elites = ranked[:elite]
     children: list[np.ndarray] = []
-    while len(children) < p - elite:
+    k = len(elites)
+    while len(children) < p - k:
         i, j = roulette(fitness, 2, rng)
         children += crossover(pop[i], pop[j], rng, mode, integer)
-    children = [mutate(c, rng, mutation_prob, low, high, integer) for c in children[: p - elite]]
+    children = [mutate(c, rng, mutation_prob, low, high, integer) for c in children[: p - k]]
     return np.concatenate([pop[elites], np.reshape(children, (-1, pop.shape[1]))]), elites
 
 
@@ -143,7 +159,8 @@ class GeneticController:
     """A population of hyperparameter genomes, their weights, and the active genome.
 
     ``population`` (P, G) inside ``[low, high]`` (positive bounds: mutation is multiplicative);
-    ``integer`` (G,) marks integer genes. Genome 0 is active first.
+    ``integer`` (G,) marks integer genes. Genome 0 is active first; :meth:`rotate` moves on to
+    the least-measured genome, :meth:`evolve` makes one generation.
     """
 
     def __init__(
@@ -214,8 +231,19 @@ class GeneticController:
             raise ValueError(f"ceiling: weights {w} exceed the ceiling {c}")
         return eq20_fitness(c - w)
 
+    def rotate(self) -> np.ndarray:
+        """Make active the genome measured least in this generation (ties at random); returns
+        it."""
+        fewest = np.flatnonzero(self.counts == self.counts.min())
+        self.active = int(self.rng.choice(fewest))
+        return self.genome
+
     def evolve(self) -> np.ndarray:
-        """One generation; returns the new active genome (sampled by fitness)."""
+        """One generation; returns the new active genome, the best elite (module docstring)."""
+        measured = self.counts > 0
+        self.generation += 1
+        if not measured.any():  # nothing measured: nothing to select on
+            return self.genome
         pop, elites = next_generation(
             self.population,
             self.weights,
@@ -227,11 +255,11 @@ class GeneticController:
             high=self.high,
             integer=self.integer,
             mode=self.mode,
+            measured=measured,
         )
-        k, p = len(elites), len(pop)
-        self.sums = np.concatenate([self.sums[elites], np.zeros(p - k)])
-        self.counts = np.concatenate([self.counts[elites], np.zeros(p - k, dtype=np.int64)])
         self.population = pop
-        self.generation += 1
-        self.active = int(roulette(self.fitness(), 1, self.rng)[0])
+        self.sums = np.zeros(len(pop))
+        self.counts = np.zeros(len(pop), dtype=np.int64)
+        # the best elite first; with no elites (elite = 0), a genome drawn at random
+        self.active = 0 if len(elites) else int(self.rng.integers(len(pop)))
         return self.genome

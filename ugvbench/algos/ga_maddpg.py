@@ -9,13 +9,18 @@ over agents of the relative drop of each critic's TD loss on that minibatch,
     c = (1/A) sum_i (L_Q,i(theta_before) - L_Q,i(theta_after)) / L_Q,i(theta_before)
 
 with the same targets y (L_after costs one extra critic forward, without gradient). A genome's
-weight is the mean of its contributions; every ``update_population_rate`` episodes the
-population evolves (eq. 20 fitness on O = 1 - w, the fraction of the loss a step leaves;
-roulette selection, crossover, x0.8 / x1.2 mutation, elitism) and the next active genome is
-sampled by fitness. Switching genomes keeps the optimisers' state (only the lr changes).
+weight is the mean of its contributions in the current generation. So that the population is
+measured, not one genome of it, the genome measured least in the generation takes over every
+``measure_steps`` gradient steps (ties at random). Every ``update_population_rate`` episodes
+the population evolves (eq. 20 fitness on O = 1 - w, the fraction of the loss a step leaves;
+roulette selection, crossover, x0.8 / x1.2 mutation, elites only among the measured genomes),
+and the best elite is active first. Switching genomes keeps the optimisers' state (only the lr
+changes). Each update record carries the genes in force for its step (``hp_<name>``); the episodes
+table, the genome in force when each batch of episodes began.
 
 Ablation: ``fitness="return"`` weights a genome by the mean return of the episodes it was
-active in (PBT-style), the reward-based fitness the paper argues falls into local optima.
+active in (PBT-style), the reward-based fitness the paper argues falls into local optima; the
+genome then rotates after every batch of episodes, which its returns measure.
 
 The paper's Table 2 (the initial population) is missing from its text: by default the eight
 genomes of :data:`SPREAD` around the config's own values (Table 1's) [C]. The learner starts
@@ -69,6 +74,7 @@ class GAMADDPGConfig(MADDPGConfig):
     """GA-MADDPG: MADDPG's hyperparameters (Table 1 [P]) plus the genetic controller's."""
 
     update_population_rate: int = 100  # [P Table 1] episodes per generation
+    measure_steps: int = 3  # [C] gradient steps a genome stays active before the next is measured
     fitness: str = "update"  # [P 1] "update" (contribution) | "return" (ablation, PBT-style)
     population: tuple[tuple[float, ...], ...] | None = None  # [C] None: SPREAD around the config
     elite: int = 2  # [C] genomes that survive a generation unchanged
@@ -89,6 +95,8 @@ class GAMADDPGConfig(MADDPGConfig):
                 f"update_population_rate: must be an integer >= 1, got "
                 f"{self.update_population_rate}"
             )
+        if int(self.measure_steps) != self.measure_steps or self.measure_steps < 1:
+            raise ValueError(f"measure_steps: must be an integer >= 1, got {self.measure_steps}")
         if self.fitness not in ("update", "return"):
             raise ValueError(f"fitness: must be 'update' or 'return', got {self.fitness!r}")
         for gene in GENES:
@@ -133,7 +141,8 @@ class GAMADDPG(MADDPG):
     """
 
     name: ClassVar[str] = "ga-maddpg"
-    #: the update contribution of the critic step (eq. 20's fitness term)
+    #: the update contribution of the critic step (eq. 20's fitness term); each record also
+    #: carries the genes in force for its step (``hp_<gene>``)
     record_columns: ClassVar[dict[str, str]] = {"contribution": "float64"}
     config: GAMADDPGConfig
 
@@ -152,7 +161,25 @@ class GAMADDPG(MADDPG):
             ceiling=1.0 if c.fitness == "update" else None,  # contributions are <= 1
             seed=np.random.SeedSequence([seed, 0x6A]),  # apart from the learner's generator
         )
-        self.set_hyperparameters(dict(zip(GENES, self.ga.genome, strict=True)))
+        self._steps_on_genome = 0
+        self._use(self.ga.genome)
+
+    def _use(self, genome: np.ndarray) -> None:
+        """Put ``genome`` in force (optimiser state kept)."""
+        self.set_hyperparameters(dict(zip(GENES, genome, strict=True)))
+        self._steps_on_genome = 0
+
+    def update(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """MADDPG's step, recorded with the genes in force; then, under the update fitness,
+        the next genome is measured every ``measure_steps`` steps."""
+        genes = {f"hp_{g}": float(getattr(self.config, g)) for g in GENES}
+        values = super().update(batch)
+        a = self.spec.n_agents
+        values.update({k: torch.full((a,), v, dtype=torch.float64) for k, v in genes.items()})
+        self._steps_on_genome += 1
+        if self.config.fitness == "update" and self._steps_on_genome >= self.config.measure_steps:
+            self._use(self.ga.rotate())
+        return values
 
     # --- the contribution of a gradient step -----------------------------------------------
     def after_critic_step(
@@ -178,5 +205,7 @@ class GAMADDPG(MADDPG):
         for _ in range(due):
             self.ga.evolve()
         if due > 0:
-            self.set_hyperparameters(dict(zip(GENES, self.ga.genome, strict=True)))
+            self._use(self.ga.genome)
+        elif self.config.fitness == "return":
+            self._use(self.ga.rotate())
         return []

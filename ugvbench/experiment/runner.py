@@ -159,9 +159,10 @@ class _Loop:
             self.trajectory_frames.append(frame)
 
     def log_updates(self, records: list[UpdateRecord], hp: dict[str, float]) -> None:
-        """The update table's rows: each record with the transitions so far and ``hp``."""
+        """The update table's rows: each record with the transitions so far and ``hp`` (the
+        hyperparameters in force for the batch), unless the record gives its step's own."""
         for r in records:
-            self.update_rows.append({**r, "transitions": self.learner.transitions, **hp})
+            self.update_rows.append({**r, "transitions": self.learner.transitions, **hp, **r})
 
     def evaluate(self, after: int, round_: int, record_paths: bool = False) -> None:
         """Deterministic episodes on the fixed evaluation seeds (``record_paths``: keep the

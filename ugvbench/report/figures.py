@@ -379,40 +379,41 @@ HYPERPARAMETERS = {
 }
 
 
+#: bins of gradient steps per line of the GA figure
+GA_BINS = 40
+
+
 def extra_ga_hyperparameters(results: Results) -> Drawing:
-    """GA-MADDPG's genome in force over training, one line per seed."""
+    """GA-MADDPG's genes over training: per seed, the median over each bin of gradient steps
+    of the genes in force (the genome rotates within a generation, SPEC 8)."""
     res = _need(results, "main-comparison")
-    ep = res.episodes[res.episodes.algorithm == "ga-maddpg"]
-    if ep.empty:
-        raise MissingData("main-comparison: no GA-MADDPG run")
+    up = res.updates[(res.updates.algorithm == "ga-maddpg") & (res.updates.agent == 0)]
+    if up.empty:
+        raise MissingData("main-comparison: no GA-MADDPG gradient step")
     with style_context():
         fig = new_figure(figsize=(10.0, 2.5), layout="constrained")
         axes = fig.subplots(1, len(HYPERPARAMETERS))
         for k, (ax, (col, (label, log))) in enumerate(
             zip(axes, HYPERPARAMETERS.items(), strict=True)
         ):
-            for s, (seed, g) in enumerate(ep.sort_values("episode").groupby("seed")):
-                values = g[col].to_numpy()
-                change = np.r_[True, values[1:] != values[:-1]]
-                change[-1] = True  # keep the change points and the end: a light step line
-                ax.step(
-                    g.episode.to_numpy()[change],
-                    values[change],
-                    where="post",
-                    color=f"C{s}",
-                    lw=1.0,
-                    label=f"seed {seed}",
+            for s, (seed, g) in enumerate(up.sort_values("update").groupby("seed")):
+                bins = np.minimum(np.arange(len(g)) * GA_BINS // len(g), GA_BINS - 1)
+                per_bin = g.groupby(bins).agg(update=("update", "median"), value=(col, "median"))
+                ax.plot(
+                    per_bin["update"], per_bin["value"], color=f"C{s}", lw=1.0, label=f"seed {seed}"
                 )
             if log:
                 ax.set_yscale("log")
             ax.set_title(f"({panel_label(k)}) {label}")
-            ax.set_xlabel("episode")
+            ax.set_xlabel("gradient step")
             ax.grid(alpha=0.3, lw=0.5)
         fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right center")
     caption = (
-        "GA-MADDPG's hyperparameters in force over training (the active genome of SPEC 8, one "
-        f"line per seed), main-comparison at the {res.scale} scale; a new genome may take over "
-        "every update_population_rate episodes."
+        "GA-MADDPG's hyperparameters over training (SPEC 8), main-comparison at the "
+        f"{res.scale} scale: per seed, the median gene of the gradient steps in each of "
+        f"{GA_BINS} equal spans of the run. The active genome changes every measure_steps "
+        "gradient steps, so that every genome of a generation is measured; the median follows "
+        "where selection moves the population."
     )
     return Drawing(fig, caption)
 
