@@ -177,7 +177,8 @@ def diagnose(
         raise typer.Exit(2) from None
     evals = result.evals.groupby("after_episodes")["return"].mean()
     table = Table(title=f"{algorithm} on {scenario}, seed {seed}: probes over training")
-    for col in ("episodes", "steps", "eval", "|a|", "sat.", "consist.", "align.", "Q(s0)"):
+    cols = ("episodes", "steps", "eval", "|a|", "sat.", "consist.", "align.", "vel.", "Q(s0)")
+    for col in cols:
         table.add_column(col, justify="right")
     table.add_column("G(s0)", justify="right")
     table.add_column("warning")
@@ -190,6 +191,7 @@ def diagnose(
             f"{p.saturated:.0%}",
             f"{p.gradient_consistency:.2f}",
             "-" if p.target_alignment is None else f"{p.target_alignment:+.2f}",
+            "-" if p.velocity_alignment is None else f"{p.velocity_alignment:+.2f}",
             f"{p.q_start:.1f}",
             f"{p.return_start:.1f}",
             ", ".join(p.warnings()),
@@ -199,7 +201,8 @@ def diagnose(
         "steps: gradient steps; eval: the run's evaluation return there; |a|, sat.: "
         "mean |action| and share beyond 0.99; consist.: length of the mean unit dQ_i/da_i "
         "(1: the critic pushes one way everywhere); align.: its cosine with the direction to "
-        "the nearest target; Q(s0), G(s0): the critics' value of the start states and the "
+        "the nearest target; vel.: its cosine with the UGV's own velocity (+: 'keep going', "
+        "-: 'brake'); Q(s0), G(s0): the critics' value of the start states and the "
         "discounted return that followed"
     )
     if json_out is not None:

@@ -10,7 +10,7 @@ import torch
 from typer.testing import CliRunner
 
 from ugvbench.algos import registry
-from ugvbench.algos.diagnostics import check_probeable, probe
+from ugvbench.algos.diagnostics import _rollout, check_probeable, probe
 from ugvbench.cli import app
 from ugvbench.experiment.envs import make_run_env
 from ugvbench.experiment.runner import RunConfig, run
@@ -52,6 +52,19 @@ def test_a_critic_linear_in_the_action_is_one_way_and_its_alignment_is_measured(
     assert p.q_start == pytest.approx(float(mu[..., 0].mean()), abs=1e-5)
     assert p.mean_abs_action == pytest.approx(float(mu.abs().mean()), abs=1e-6)
     assert p.saturated == pytest.approx(float((mu.abs() > 0.99).float().mean()))
+    assert p.velocity_alignment is None  # at the start states nothing moves yet
+    # two steps: the second step's states move; the velocity alignment is the mean cosine of
+    # w with the velocity of the UGVs that move
+    two = make_run_env("main", {"max_steps": 2})
+    learner = _linear_critic(registry.make_learner("maddpg", two.spec, 0), w)
+    p = probe(learner, two, 0, 8, SEEDS)
+    states, _ = _rollout(learner, two, 8, SEEDS)  # the states the probe measured
+    assert not np.any(states[0][0][:, 0:2])  # nothing moves at the start
+    vel = np.stack([states[1][u][:, 0:2] for u in range(3)])  # own velocity first (SPEC 4)
+    speed = np.linalg.norm(vel, axis=-1)
+    assert (speed > 0.05).any()
+    expected = (vel[..., 0] / speed)[speed > 0.05].mean()
+    assert p.velocity_alignment == pytest.approx(float(expected), abs=1e-5)
 
 
 def test_methods_without_a_probeable_critic_are_refused_by_name():
@@ -104,6 +117,8 @@ def test_the_diagnose_command_prints_the_probes_and_writes_json(tmp_path):
     r = CliRunner().invoke(app, [*args, "--num-envs", "32", "--json", str(out)])
     assert r.exit_code == 0, r.output
     assert "probes over training" in r.output and "consist." in r.output
-    assert [p["episodes"] for p in json.loads(out.read_text())] == [0, 32, 64]
+    probes = json.loads(out.read_text())
+    assert [p["episodes"] for p in probes] == [0, 32, 64]
+    assert "velocity_alignment" in probes[0] and "vel." in r.output
     r = CliRunner().invoke(app, ["diagnose", "--algorithm", "mappo", "--episodes", "8"])
     assert r.exit_code == 2 and "mappo has no deterministic actor" in r.output

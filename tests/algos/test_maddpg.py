@@ -26,11 +26,11 @@ def _batch(n=32, spec=SPEC):
     )
 
 
-def test_defaults_are_table_1():
+def test_defaults_are_table_1_with_ddpgs_critic_rate():
     c = MADDPGConfig()
     assert (c.actor_lr, c.critic_lr, c.batch_size, c.gamma, c.hidden, c.layers) == (
         1e-4,
-        1e-4,
+        1e-3,  # DDPG's tenfold critic rate (docs/algorithms.md, "The critic's rate")
         512,
         0.99,
         64,

@@ -57,7 +57,7 @@ def past_the_mask_changed(b: EpisodeBatch, seed: int = 99) -> EpisodeBatch:
 # --- config -----------------------------------------------------------------------------------
 def test_config_defaults_and_validation() -> None:
     c = RMADDPGConfig()
-    assert (c.actor_lr, c.critic_lr, c.gamma, c.hidden, c.layers) == (1e-4, 1e-4, 0.99, 64, 2)
+    assert (c.actor_lr, c.critic_lr, c.gamma, c.hidden, c.layers) == (1e-4, 1e-3, 0.99, 64, 2)
     assert c.batch_size == 16  # episodes (400 transitions)
     assert c.buffer_size == 40_000  # episodes: 1e6 transitions / 25 steps
     assert (c.update_every, c.learning_starts) == (100, 512 * 25)  # transitions, as MADDPG

@@ -34,7 +34,9 @@ def test_unknown_methods_are_refused_with_the_choices():
 def test_paper_table_1_defaults_and_a_working_learner(name):
     cfg = registry.make_config(name)
     assert cfg.batch_size == 512 and cfg.gamma == 0.99 and cfg.hidden == 64 and cfg.layers == 2
-    assert cfg.critic_lr == 1e-4 and cfg.buffer_size == 1_000_000 and cfg.update_every == 100
+    assert cfg.actor_lr == 1e-4 and cfg.buffer_size == 1_000_000 and cfg.update_every == 100
+    # the deterministic-actor family's critics learn at DDPG's tenfold rate (docs/algorithms.md)
+    assert cfg.critic_lr == (1e-4 if name == "masac" else 1e-3)
     learner = registry.make_learner(name, EnvSpec(obs_dims=(27, 27, 27, 23)), seed=0)
     assert learner.name == name
 

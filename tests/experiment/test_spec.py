@@ -137,29 +137,31 @@ def test_method_overrides_apply_to_one_method_and_are_validated(tmp_path):
 
 def test_plan_names_the_methods_that_ignore_a_scale_override():
     ignored = ignored_overrides(load_spec("main-comparison"), "small")
-    assert ignored["actor_lr"] == ["mqmix"] and ignored["critic_lr"] == ["mqmix"]
+    assert ignored["update_every"] == ["mappo", "rmappo"]  # on-policy: trains per rollout
     assert "ga-maddpg" not in ignored["update_population_rate"]
     assert ignored["batch_size"] == ["mappo", "rmappo"]  # on-policy: no replay minibatch
     r = CliRunner().invoke(app, ["plan", "main-comparison", "--scale", "small"])
     assert r.exit_code == 0, r.output
     out = " ".join(r.output.split())
-    assert "override not applied: algo_overrides.actor_lr is no setting of mqmix" in out
+    assert "override not applied: algo_overrides.update_every is no setting of mappo" in out
 
 
-@pytest.mark.parametrize("name", ["main-comparison", "generalisation-1", "generalisation-2"])
-def test_no_method_runs_the_small_scale_at_paper_rates_or_schedules(name):
+@pytest.mark.parametrize(
+    "name", ["main-comparison", "generalisation-1", "generalisation-2", "mobile-vs-fixed-bs"]
+)
+def test_the_small_scale_keeps_the_paper_rates_and_scales_the_schedules(name):
     spec = load_spec(name)
     small = spec.scales["small"]
+    assert small.seeds >= 3  # so that the claims can give verdicts
     transitions = small.episodes * 25
+    paper = {r.algorithm: r for r in plan_runs(spec, "paper", seeds=1)}
     for run in plan_runs(spec, "small", seeds=1):
         if not registry.ALGORITHMS[run.algorithm].learner.trains:
             continue
         cfg = registry.make_config(run.algorithm, **run.config.algo_overrides)
-        rates = {
-            k: getattr(cfg, k)
-            for k in ("lr", "actor_lr", "critic_lr", "alpha_lr")
-            if hasattr(cfg, k)
-        }
-        assert set(rates.values()) == {1e-3}, (run.algorithm, rates)
+        ref = registry.make_config(run.algorithm, **paper[run.algorithm].config.algo_overrides)
+        for k in ("lr", "actor_lr", "critic_lr", "alpha_lr"):
+            if hasattr(cfg, k):
+                assert getattr(cfg, k) == getattr(ref, k), (run.algorithm, k)
         if hasattr(cfg, "epsilon_anneal"):
             assert cfg.epsilon_anneal <= transitions / 10, run.algorithm

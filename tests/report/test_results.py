@@ -61,18 +61,18 @@ def test_unknown_experiment_and_scale(tmp_path):
 
 
 def test_one_run_per_seed_and_seeds_short_of_the_scale_are_reported(write_results):
-    root = write_results("generalisation-2", {"ga-maddpg": 1.0}, seeds=2)
+    root = write_results("generalisation-2", {"ga-maddpg": 1.0}, seeds=3)
     # the same seeds again with a larger budget (another --episodes): these win, once each
-    write_results("generalisation-2", {"ga-maddpg": 1.0}, seeds=2, budget=200, tag="-long")
+    write_results("generalisation-2", {"ga-maddpg": 1.0}, seeds=3, budget=200, tag="-long")
     g2 = load_results(root, ["generalisation-2"]).get("generalisation-2")
-    assert g2.seeds() == {("generalisation-2", "ga-maddpg"): 2}
+    assert g2.seeds() == {("generalisation-2", "ga-maddpg"): 3}
     assert all(m["run_id"].endswith("-long") for m in g2.manifests)
     assert set(g2.episodes.run_id) == {m["run_id"] for m in g2.manifests}
     missing = "\n".join(g2.missing())
     assert "ga-maddpg seed 0 has several complete runs" in missing
-    assert "fewer seeds than the small scale's 2" not in missing
+    assert "fewer seeds than the small scale's 3" not in missing
     short = load_results(write_results("generalisation-1", FIVE, seeds=1), ["generalisation-1"])
-    assert any("fewer seeds than the small scale's 2: ga-maddpg (1)" in m for m in short.missing())
+    assert any("fewer seeds than the small scale's 3: ga-maddpg (1)" in m for m in short.missing())
 
 
 def test_row_counts_columns_and_manifest_fields_are_checked(write_results):

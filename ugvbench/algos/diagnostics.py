@@ -10,6 +10,10 @@ every state it visits, what the actors do and what their critics tell them:
   state (an actor that follows it saturates), near 0 when the push depends on the state;
 - **target alignment** (CommNav only): the mean cosine between a UGV's dQ_i/da_i and the
   direction to its nearest target: near 1 when the critic has learnt that approaching pays;
+- **velocity alignment** (CommNav only): the mean cosine between a moving UGV's dQ_i/da_i and
+  its own velocity: positive when the critic says "keep going", negative when it says "brake".
+  An immature critic says "keep going" (+0.3 to +0.6 as MADDPG collapses on ``main``); one
+  trained for long enough on a fixed policy says "brake" and "approach" (docs/algorithms.md);
 - **Q against the return**: the mean over agents and start states of Q_i(s_0, mu(s_0)) beside
   the discounted return of the same episodes, sum_t gamma^t r_t over their T steps (the critic
   bootstraps past the time limit, so a fit Q lies at or below it by gamma^T times the value
@@ -33,7 +37,7 @@ from ugvbench.algos.core import Batch
 from ugvbench.algos.maddpg import MADDPG
 from ugvbench.algos.r_maddpg import RMADDPG
 
-__all__ = ["ONE_WAY", "SATURATED", "SATURATING", "Probe", "check_probeable", "probe"]
+__all__ = ["MOVING", "ONE_WAY", "SATURATED", "SATURATING", "Probe", "check_probeable", "probe"]
 
 #: |a| beyond which an action component counts as saturated.
 SATURATED = 0.99
@@ -53,6 +57,7 @@ class Probe:
     saturated: float
     gradient_consistency: float
     target_alignment: float | None
+    velocity_alignment: float | None
     q_start: float
     return_start: float
 
@@ -96,6 +101,18 @@ def _rollout(learner: MADDPG, env: Any, n: int, seeds: Any) -> tuple[list, np.nd
     return states, np.stack(rewards)
 
 
+#: A UGV moves (for the velocity alignment) from this speed (km per unit time).
+MOVING = 0.05
+
+
+def _own_velocities(learner: MADDPG, obs: list[np.ndarray]) -> np.ndarray | None:
+    """(M, N, 2) each UGV's own velocity (CommNav's layout), or None."""
+    lay = learner.spec.layout
+    if lay is None:
+        return None
+    return np.stack([lay.ugv_parts(obs[u])[0] for u in range(lay.n_ugvs)])
+
+
 def _nearest_target_directions(learner: MADDPG, obs: list[np.ndarray]) -> np.ndarray | None:
     """(M, N, 2) unit vectors from each UGV to its nearest target (CommNav's layout), or None."""
     lay = learner.spec.layout
@@ -131,6 +148,14 @@ def probe(learner: MADDPG, env: Any, episodes: int, n: int = 16, seeds: Any = No
     if directions is not None:
         m = directions.shape[0]
         alignment = float((unit[:m] * directions).sum(axis=-1).mean())
+    velocity = None
+    vel = _own_velocities(learner, obs)
+    if vel is not None:
+        speed = np.linalg.norm(vel, axis=-1)
+        moving = speed > MOVING
+        if moving.any():
+            cos = (unit[: len(vel)] * vel).sum(axis=-1) / np.maximum(speed, 1e-12)
+            velocity = float(cos[moving].mean())
     a = mu.numpy()
     gamma = float(learner.config.gamma)
     discounts = gamma ** np.arange(rewards.shape[0])
@@ -142,6 +167,7 @@ def probe(learner: MADDPG, env: Any, episodes: int, n: int = 16, seeds: Any = No
         saturated=float((np.abs(a) > SATURATED).mean()),
         gradient_consistency=consistency,
         target_alignment=alignment,
+        velocity_alignment=velocity,
         q_start=float(q.detach()[:, :n].mean()),  # the first n states are the starts
         return_start=float(returns.mean()),
     )

@@ -75,8 +75,13 @@ class ActorCriticConfig:
 @dataclass
 class MADDPGConfig(ActorCriticConfig):
     """MADDPG hyperparameters: the shared ones, openai/maddpg's actor regulariser [O] and the
-    exploration noise."""
+    exploration noise. Every deterministic-actor method (GA-MADDPG, MATD3, MAD3PG, R-MADDPG,
+    RMATD3) inherits them, the critic's rate included."""
 
+    # [D] DDPG (Lillicrap et al. 2015, sec. 7): the critic learns ten times as fast as the actor,
+    # whose rate is Table 1's 1e-4: two timescales, so that the critic tracks the policy it
+    # judges (docs/algorithms.md, "The critic's rate"; at 1e-4 the actors collapse, issue 13)
+    critic_lr: float = 1e-3
     actor_reg: float = 1e-3  # [O] penalty on the actor's pre-activation
     noise_std: float = 0.1  # [C] Gaussian exploration on the [-1, 1] action box
 
