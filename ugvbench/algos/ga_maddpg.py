@@ -14,9 +14,9 @@ measured, not one genome of it, the genome measured least in the generation take
 ``measure_steps`` gradient steps (ties at random). Every ``update_population_rate`` episodes
 the population evolves (eq. 20 fitness on O = 1 - w, the fraction of the loss a step leaves;
 roulette selection, crossover, x0.8 / x1.2 mutation, elites only among the measured genomes),
-and the best elite is active first. Switching genomes keeps the optimisers' state (only the lr
-changes). Each update record carries the genes in force for its step (``hp_<name>``); the episodes
-table, the genome in force when each batch of episodes began.
+and the best elite is active first. Switching genomes keeps the optimisers' state (only the
+lr changes). Each update record carries the genes in force for its step (``hp_<name>``); the
+episodes table gives the genome in force when each batch of episodes began.
 
 Ablation: ``fitness="return"`` weights a genome by the mean return of the episodes it was
 active in (PBT-style), the reward-based fitness the paper argues falls into local optima; the
