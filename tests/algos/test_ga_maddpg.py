@@ -143,7 +143,7 @@ def test_contribution_does_not_change_the_update() -> None:
     """The extra forward is side-effect free: the networks match MADDPG's after a step."""
     from ugvbench.algos.maddpg import MADDPG, MADDPGConfig
 
-    ga, plain = make(), MADDPG(SPEC, MADDPGConfig(), seed=0)
+    ga, plain = make(measure_steps=10**9), MADDPG(SPEC, MADDPGConfig(), seed=0)
     for seed in range(3):
         ga.update(batch(seed))
         plain.update(batch(seed))

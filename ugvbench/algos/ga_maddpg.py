@@ -74,7 +74,7 @@ class GAMADDPGConfig(MADDPGConfig):
     """GA-MADDPG: MADDPG's hyperparameters (Table 1 [P]) plus the genetic controller's."""
 
     update_population_rate: int = 100  # [P Table 1] episodes per generation
-    measure_steps: int = 3  # [C] gradient steps a genome stays active before the next is measured
+    measure_steps: int = 1  # [C] gradient steps a genome stays active before the next is measured
     fitness: str = "update"  # [P 1] "update" (contribution) | "return" (ablation, PBT-style)
     population: tuple[tuple[float, ...], ...] | None = None  # [C] None: SPREAD around the config
     elite: int = 2  # [C] genomes that survive a generation unchanged
