@@ -57,9 +57,9 @@ def test_paths_come_from_the_lowest_seed_and_hyperparameters_follow_the_genes(wr
     ugv = d.figure.axes[0].lines[1]  # after the sites: the first UGV path
     np.testing.assert_allclose(ugv.get_xdata()[[0, -1]], [-0.5, 0.0])
     h = extra_ga_hyperparameters(res)
-    actor = h.figure.axes[0].lines[0]  # seed 0: the median gene per span of gradient steps
+    actor = h.figure.axes[0].lines[0]  # seed 0: the mean gene per span of gradient steps
     values = actor.get_ydata()
-    assert values[0] == 1e-4 and values[-1] == 1.2e-4  # the change half-way is followed
+    assert values[0] == pytest.approx(1e-4) and values[-1] == pytest.approx(1.2e-4)
     assert len(h.figure.axes[0].lines) == 2  # one line per seed
 
 

@@ -384,8 +384,9 @@ GA_BINS = 40
 
 
 def extra_ga_hyperparameters(results: Results) -> Drawing:
-    """GA-MADDPG's genes over training: per seed, the median over each bin of gradient steps
-    of the genes in force (the genome rotates within a generation, SPEC 8)."""
+    """GA-MADDPG's genes over training: per seed, the mean over each bin of gradient steps of
+    the genes in force (geometric for the rates and tau). The genome rotates through the
+    population within a generation (SPEC 8), so this is the population's centre."""
     res = _need(results, "main-comparison")
     up = res.updates[(res.updates.algorithm == "ga-maddpg") & (res.updates.agent == 0)]
     if up.empty:
@@ -398,7 +399,11 @@ def extra_ga_hyperparameters(results: Results) -> Drawing:
         ):
             for s, (seed, g) in enumerate(up.sort_values("update").groupby("seed")):
                 bins = np.minimum(np.arange(len(g)) * GA_BINS // len(g), GA_BINS - 1)
-                per_bin = g.groupby(bins).agg(update=("update", "median"), value=(col, "median"))
+                values = np.log(g[col]) if log else g[col]  # rates and tau: geometric means
+                per_bin = pd.DataFrame({"update": g["update"], "value": values}).groupby(bins)
+                per_bin = per_bin.agg(update=("update", "median"), value=("value", "mean"))
+                if log:
+                    per_bin["value"] = np.exp(per_bin["value"])
                 ax.plot(
                     per_bin["update"], per_bin["value"], color=f"C{s}", lw=1.0, label=f"seed {seed}"
                 )
@@ -410,10 +415,10 @@ def extra_ga_hyperparameters(results: Results) -> Drawing:
         fig.legend(*axes[0].get_legend_handles_labels(), loc="outside right center")
     caption = (
         "GA-MADDPG's hyperparameters over training (SPEC 8), main-comparison at the "
-        f"{res.scale} scale: per seed, the median gene of the gradient steps in each of "
-        f"{GA_BINS} equal spans of the run. The active genome changes every measure_steps "
-        "gradient steps, so that every genome of a generation is measured; the median follows "
-        "where selection moves the population."
+        f"{res.scale} scale: per seed, the mean gene of the gradient steps in each of "
+        f"{GA_BINS} equal spans of the run (geometric for the rates and tau). The active genome "
+        "rotates through the population within each generation, so that every genome is "
+        "measured; the mean follows where selection moves the population."
     )
     return Drawing(fig, caption)
 
