@@ -161,8 +161,7 @@ class GAMADDPG(MADDPG):
             ceiling=1.0 if c.fitness == "update" else None,  # contributions are <= 1
             seed=np.random.SeedSequence([seed, 0x6A]),  # apart from the learner's generator
         )
-        self._steps_on_genome = 0
-        self._use(self.ga.genome)
+        self._use(self.ga.genome)  # also starts the count of steps on it
 
     def _use(self, genome: np.ndarray) -> None:
         """Put ``genome`` in force (optimiser state kept)."""
@@ -176,9 +175,10 @@ class GAMADDPG(MADDPG):
         values = super().update(batch)
         a = self.spec.n_agents
         values.update({k: torch.full((a,), v, dtype=torch.float64) for k, v in genes.items()})
-        self._steps_on_genome += 1
-        if self.config.fitness == "update" and self._steps_on_genome >= self.config.measure_steps:
-            self._use(self.ga.rotate())
+        if self.config.fitness == "update":  # under "return", batches of episodes rotate it
+            self._steps_on_genome += 1
+            if self._steps_on_genome >= self.config.measure_steps:
+                self._use(self.ga.rotate())
         return values
 
     # --- the contribution of a gradient step -----------------------------------------------

@@ -400,8 +400,10 @@ def extra_ga_hyperparameters(results: Results) -> Drawing:
             for s, (seed, g) in enumerate(up.sort_values("update").groupby("seed")):
                 bins = np.minimum(np.arange(len(g)) * GA_BINS // len(g), GA_BINS - 1)
                 values = np.log(g[col]) if log else g[col]  # rates and tau: geometric means
-                per_bin = pd.DataFrame({"update": g["update"], "value": values}).groupby(bins)
-                per_bin = per_bin.agg(update=("update", "median"), value=("value", "mean"))
+                frame = pd.DataFrame({"update": g["update"], "value": values})
+                per_bin = frame.groupby(bins).agg(
+                    update=("update", "median"), value=("value", "mean")
+                )
                 if log:
                     per_bin["value"] = np.exp(per_bin["value"])
                 ax.plot(
