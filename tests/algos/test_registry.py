@@ -4,6 +4,7 @@ import pytest
 
 from ugvbench.algos import registry
 from ugvbench.algos.base import EnvSpec
+from ugvbench.config_values import FieldError
 
 PAPER_TEN = {
     "ga-maddpg",
@@ -42,5 +43,35 @@ def test_paper_table_1_defaults_and_a_working_learner(name):
 
 
 def test_misspelt_config_fields_are_named():
-    with pytest.raises(ValueError, match=r"unknown field\(s\) \['lr'\]"):
+    with pytest.raises(FieldError, match=r"^lr: not a field of the maddpg config; allowed: "):
         registry.make_config("maddpg", lr=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("name", "field", "value", "message"),
+    [
+        ("maddpg", "batch_size", 16.5, "should be a valid integer, got 16.5"),
+        ("maddpg", "batch_size", True, "should be a valid integer, got True"),
+        ("maddpg", "batch_size", "big", "should be a valid integer, got 'big'"),
+        ("maddpg", "batch_size", 0, "must be at least 1, got 0"),
+        ("maddpg", "batch_size", 2**63 - 1, "must be at most 65,536"),
+        ("maddpg", "batch_size", 1e20, "should be a valid integer"),
+        ("maddpg", "hidden", 10**11, "must be at most 1,024"),
+        ("maddpg", "actor_lr", float("inf"), "should be a finite number"),
+        ("maddpg", "actor_lr", float("nan"), "should be a finite number"),
+        ("maddpg", "actor_lr", -1e-3, "must be positive, got -0.001"),
+        ("ga-maddpg", "population", [[1e-4, 1e-4, 0.01, "x", 512]], r"at \[0\]\[3\]"),
+        ("mqmix", "hypernet_layers", 3, "must be 1 or 2, got 3"),
+        ("mappo", "discrete_actions", "yes", "should be a valid boolean"),
+    ],
+)
+def test_bad_config_values_are_refused_naming_the_field(name, field, value, message):
+    with pytest.raises(FieldError, match=message) as err:
+        registry.make_config(name, **{field: value})
+    assert err.value.field == field and str(err.value).startswith(f"{field}: ")
+
+
+def test_config_values_keep_their_declared_types():
+    cfg = registry.make_config("ga-maddpg", tau=1, actor_lr_bounds=[1e-5, 1e-2])
+    assert cfg.tau == 1.0 and isinstance(cfg.tau, float)  # an int where a float is declared
+    assert cfg.actor_lr_bounds == (1e-5, 1e-2)  # a TOML / JSON array where a tuple is

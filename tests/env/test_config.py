@@ -61,7 +61,7 @@ def test_radii_that_cannot_fit_are_refused():
     with pytest.raises(ConfigError, match="obstacle_radius"):
         scenario_config("main", obstacle_radius=0.95)
     with pytest.raises(ConfigError, match="cover"):
-        scenario_config("main", n_obstacles=40, obstacle_radius=0.3)
+        scenario_config("main", n_obstacles=20, obstacle_radius=0.3)
 
 
 def test_bad_values_name_their_field():

@@ -25,6 +25,14 @@ def _write(tmp_path: Path, text: str) -> Path:
     return p
 
 
+def _at(field: str, line: int, message: str = "Input should be a valid integer") -> str:
+    return rf"scales\.{field} \(line {line}\): {message}"
+
+
+def _override(field: str, line: int, message: str) -> str:
+    return rf"scales\.smoke\.algo_overrides\.{field} \(line {line}\), for maddpg: {message}"
+
+
 def test_the_four_paper_experiments_and_the_validation_load_with_their_methods():
     assert experiment_names() == [
         "generalisation-1",
@@ -86,7 +94,7 @@ def test_the_matrix_ids_are_content_hashes(tiny_spec):
         (('"maddpg", "random"', '"madpg", "random"'), r"unknown algorithm\(s\) \['madpg'\]"),
         (
             ("n_obstacles = 1", "n_obstacle = 1"),
-            r"variants\[small-world\].*n_obstacle: unknown field",
+            r"variants\[small-world\]\.env\.n_obstacle \(line 13\): unknown field",
         ),
         (
             ("num_envs = 8\n\n[scales.smoke]", "num_env = 8\n\n[scales.smoke]"),
@@ -98,6 +106,91 @@ def test_the_matrix_ids_are_content_hashes(tiny_spec):
         ),
         (("[scales.paper]\nepisodes = 100\nseeds = 1\n", ""), r"missing scale\(s\) \['paper'\]"),
         (('name = "tiny"', "name = tiny"), r"not valid TOML"),
+        # strict types: no coercion (issue 14)
+        (
+            ("[scales.small]\nepisodes = 16", '[scales.small]\nepisodes = "8"'),
+            _at("small.episodes", 20),
+        ),
+        (
+            (
+                "[scales.small]\nepisodes = 16\nseeds = 2",
+                "[scales.small]\nepisodes = 16\nseeds = true",
+            ),
+            _at("small.seeds", 21),
+        ),
+        (
+            ("n_obstacles = 1", 'n_obstacles = 1\nmobile_bs = "yes"'),
+            r"env\.mobile_bs \(line 14\): Input should be a valid boolean, got 'yes'",
+        ),
+        # non-finite values
+        (
+            ("n_obstacles = 1", "n_obstacles = 1\nw_comm = nan"),
+            r"env\.w_comm \(line 14\): Input should be a finite number",
+        ),
+        (
+            ("n_obstacles = 1", "n_obstacles = 1\ntx_power_dbm = inf"),
+            r"env\.tx_power_dbm \(line 14\): .*finite",
+        ),
+        (
+            ("n_obstacles = 1", "n_obstacles = 1\noutage_db = nan"),
+            r"env\.outage_db \(line 14\): .*finite",
+        ),
+        # bad overrides name the scale, the method and the field, at the right line
+        (
+            ("batch_size = 16", "batch_size = 0"),
+            _override("batch_size", 31, "must be at least 1, got 0"),
+        ),
+        (
+            ("batch_size = 16", "batch_size = 16.5"),
+            _override("batch_size", 31, "should be a valid integer, got 16.5"),
+        ),
+        (
+            ("batch_size = 16", 'batch_size = "big"'),
+            _override("batch_size", 31, "should be a valid integer, got 'big'"),
+        ),
+        (
+            ("batch_size = 16", "batch_size = 9223372036854775807"),
+            _override("batch_size", 31, "must be at most 65,536"),
+        ),
+        (
+            ("batch_size = 16", "batch_size = 1e20"),
+            _override("batch_size", 31, "should be a valid integer"),
+        ),
+        (
+            ("update_every = 5", "update_every = 5\nhidden = 100000000000"),
+            _override("hidden", 34, "must be at most 1,024"),
+        ),
+        (
+            ("update_every = 5", "update_every = 5\nactor_lr = -1e-3"),
+            _override("actor_lr", 34, "must be positive"),
+        ),
+        (
+            ("update_every = 5", "update_every = 5\nactor_lr = nan"),
+            _override("actor_lr", 34, "should be a finite number"),
+        ),
+        (
+            ("update_every = 5", "update_every = 5\nactor_lr = inf"),
+            _override("actor_lr", 34, "should be a finite number"),
+        ),
+        # names are slugs: a name never leaves the results folder
+        (
+            ('name = "tiny"', 'name = "../../escaped"'),
+            r"name \(line 2\): '\.\./\.\./escaped' is not a name",
+        ),
+        (('name = "tiny"', 'name = "/tmp/abs"'), r"name \(line 2\): '/tmp/abs' is not a name"),
+        (('name = "tiny"', 'name = "."'), r"name \(line 2\): '\.' is not a name"),
+        (
+            ('name = "small-world"', 'name = "a/../b"'),
+            r"variants\.0\.name \(line 7\): 'a/\.\./b' is not a name",
+        ),
+        # bounded counts
+        (
+            (
+                "[scales.paper]\nepisodes = 100\nseeds = 1",
+                "[scales.paper]\nepisodes = 100\nseeds = 1000000000",
+            ),
+            _at("paper.seeds", 17, "Input should be less than or equal to 1000"),
+        ),
     ],
 )
 def test_spec_errors_name_the_file_and_the_field(tmp_path, change, message):
@@ -165,3 +258,53 @@ def test_the_small_scale_keeps_the_paper_rates_and_scales_the_schedules(name):
                 assert getattr(cfg, k) == getattr(ref, k), (run.algorithm, k)
         if hasattr(cfg, "epsilon_anneal"):
             assert cfg.epsilon_anneal <= transitions / 10, run.algorithm
+
+
+def test_an_error_in_the_small_scale_points_at_its_own_line_not_the_papers(tmp_path):
+    text = SPEC.replace("[scales.small]\nepisodes = 16", "[scales.small]\nepisodes = 0")
+    with pytest.raises(SpecError, match=r"scales\.small\.episodes \(line 20\)"):
+        load_spec(str(_write(tmp_path, text)))
+    lines = text.splitlines()
+    assert lines[19] == "episodes = 0" and lines[15] == "episodes = 100"  # the paper's line
+
+
+def test_method_override_errors_name_the_method_and_its_table(tmp_path):
+    text = SPEC + "[scales.small.method_overrides.maddpg]\nbatch_size = 16.5\n"
+    with pytest.raises(
+        SpecError,
+        match=r"scales\.small\.method_overrides\.maddpg\.batch_size \(line 35\), for maddpg",
+    ):
+        load_spec(str(_write(tmp_path, text)))
+
+
+def test_variants_must_differ_in_name_and_in_what_they_resolve_to(tmp_path):
+    twin = '[[variants]]\nname = "small-world"\nscenario = "main"\n\n[scales.paper]'
+    with pytest.raises(SpecError, match=r"variant name\(s\) \['small-world'\] given twice"):
+        load_spec(str(_write(tmp_path, SPEC.replace("[scales.paper]", twin))))
+    env = "[variants.env]\nn_ugvs = 1\nn_bs = 1\nn_targets = 1\nn_obstacles = 1\n"
+    same = f'[[variants]]\nname = "other"\nscenario = "main"\n{env}\n[scales.paper]'
+    with pytest.raises(SpecError, match=r"'small-world' and 'other' resolve to the same"):
+        load_spec(str(_write(tmp_path, SPEC.replace("[scales.paper]", same))))
+    differs = same.replace("n_targets = 1", "n_targets = 2")
+    spec = load_spec(str(_write(tmp_path, SPEC.replace("[scales.paper]", differs))))
+    runs = plan_runs(spec, "smoke")
+    assert len({r.run_id for r in runs}) == len(runs) == 8
+
+
+def test_a_binary_file_is_no_spec(tmp_path):
+    path = tmp_path / "binary.toml"
+    path.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(SpecError, match=r"binary\.toml: not a text file"):
+        load_spec(str(path))
+
+
+def test_the_run_matrix_is_bounded_before_it_is_built(tmp_path, monkeypatch):
+    spec = load_spec(str(_write(tmp_path, SPEC)))
+    with pytest.raises(SpecError, match=r"--seeds: must lie in \[1, 1,000\], got 1,000,000,000"):
+        plan_runs(spec, "smoke", seeds=10**9)
+    with pytest.raises(SpecError, match=r"--episodes: must lie in \[1, 10,000,000\]"):
+        plan_runs(spec, "smoke", episodes=10**12)
+    many = spec.model_copy(update={"algorithms": list(registry.ALGORITHMS)})
+    monkeypatch.setattr("ugvbench.experiment.spec.RunConfig", None)  # nothing may be built
+    with pytest.raises(SpecError, match=r"13,000 runs .* more than 10,000"):
+        plan_runs(many, "smoke", seeds=1_000)

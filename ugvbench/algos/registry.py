@@ -26,6 +26,7 @@ from ugvbench.algos.scripted_policy import (
     ZeroPolicy,
     ZeroPolicyConfig,
 )
+from ugvbench.config_values import FieldError, check_dataclass_values
 
 __all__ = [
     "ALGORITHMS",
@@ -95,13 +96,21 @@ def get(name: str) -> AlgorithmEntry:
 
 
 def make_config(name: str, **overrides: Any) -> Any:
-    """The default config of ``name`` with ``overrides``; a misspelt field is named."""
+    """The default config of ``name`` with ``overrides``, checked strictly
+    (:func:`~ugvbench.config_values.check_dataclass_values`: declared types, finite numbers,
+    bounded sizes) and then by the config itself; every error is a
+    :class:`~ugvbench.config_values.FieldError` naming the field."""
     cls = get(name).config
-    allowed = {f.name for f in fields(cls)}
-    unknown = sorted(set(overrides) - allowed)
-    if unknown:
-        raise ValueError(f"{name} config: unknown field(s) {unknown}; allowed: {sorted(allowed)}")
-    return cls(**overrides)
+    values = check_dataclass_values(cls, overrides, f"{name} config")
+    try:
+        return cls(**values)
+    except FieldError:
+        raise
+    except (ValueError, TypeError) as err:  # the config's own checks: "field: must be ..."
+        field, sep, rest = str(err).partition(":")
+        if sep and field in {f.name for f in fields(cls)}:
+            raise FieldError(field, rest.strip()) from None
+        raise FieldError("config", str(err)) from None
 
 
 def make_learner(name: str, spec: EnvSpec, seed: int, **overrides: Any) -> Learner:

@@ -36,14 +36,20 @@ def _f(default: Any, source: str, doc: str, **kw: Any) -> Any:
 class CommNavConfig(BaseModel):
     """All constants of one CommNav scenario. Units: 1 arena unit = 1 km [P 4.1]."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    # strict: no coercion ("8" for an int, "yes" for a bool); finite numbers only. Arrays from
+    # TOML or JSON are read as tuples by scenario_config.
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, validate_default=True, strict=True, allow_inf_nan=False
+    )
 
     # --- entities (SPEC 2) -------------------------------------------------------------------
     scenario: str = _f("main", "[C]", "Name of the scenario these values came from.")
-    n_ugvs: int = _f(3, "[P 4.1]", "Number of UGV agents M.", ge=1)
-    n_bs: int = _f(1, "[P 4.1]", "Number of mobile base-station agents W (radio sites).", ge=0)
-    n_targets: int = _f(3, "[P 4.1]", "Number of target points.", ge=0)
-    n_obstacles: int = _f(5, "[P 4.1]", "Number of immovable obstacles.", ge=0)
+    n_ugvs: int = _f(3, "[P 4.1]", "Number of UGV agents M.", ge=1, le=16)
+    n_bs: int = _f(
+        1, "[P 4.1]", "Number of mobile base-station agents W (radio sites).", ge=0, le=8
+    )
+    n_targets: int = _f(3, "[P 4.1]", "Number of target points.", ge=0, le=16)
+    n_obstacles: int = _f(5, "[P 4.1]", "Number of immovable obstacles.", ge=0, le=32)
     mobile_bs: bool = _f(
         True,
         "[P 4.4.2]",
@@ -52,7 +58,7 @@ class CommNavConfig(BaseModel):
     continuous_actions: bool = _f(
         True, "[M]", "Continuous 2-D force actions in [-1, 1]^2; False gives 5 discrete moves."
     )
-    max_steps: int = _f(25, "[P Table 1]", "Steps per episode, then truncation.", ge=1)
+    max_steps: int = _f(25, "[P Table 1]", "Steps per episode, then truncation.", ge=1, le=10_000)
     ugv_radius: float = _f(0.05, "[C]", "UGV radius (km).", gt=0)
     bs_radius: float = _f(0.05, "[C]", "Mobile BS vehicle radius (km).", gt=0)
     obstacle_radius: float = _f(0.10, "[C]", "Obstacle radius (km).", gt=0)
@@ -92,7 +98,9 @@ class CommNavConfig(BaseModel):
     element_max_gain_db: float = _f(8.0, "[3] TR 38.901", "Antenna element peak gain (dBi).")
     element_hpbw_deg: float = _f(65.0, "[3] TR 38.901", "Element 3 dB beamwidth (deg).", gt=0)
     element_max_atten_db: float = _f(30.0, "[3] TR 38.901", "Element attenuation cap (dB).", gt=0)
-    array_elements: int = _f(8, "[S]", "Elements of the vertical uniform linear array.", ge=1)
+    array_elements: int = _f(
+        8, "[S]", "Elements of the vertical uniform linear array.", ge=1, le=64
+    )
     array_spacing_wavelengths: float = _f(0.5, "[S]", "Element spacing (wavelengths).", gt=0)
     downtilt_deg: float = _f(10.0, "[S]", "Electrical downtilt (deg).")
     fading: Literal["rayleigh", "none"] = _f(
@@ -190,6 +198,8 @@ def _describe(err: ValidationError) -> str:
         msg = e["msg"]
         if e["type"] == "extra_forbidden":
             msg = "unknown field; see `CommNavConfig.model_fields` for the allowed names"
+        elif e["loc"]:
+            msg += f", got {e['input']!r}"
         parts.append(f"{field}: {msg}")
     return "; ".join(parts)
 
@@ -204,15 +214,22 @@ def scenario_config(scenario: str = "main", **overrides: Any) -> CommNavConfig:
         raise ConfigError(
             f"scenario: unknown scenario {scenario!r}; choose one of {sorted(SCENARIOS)}"
         )
+    overrides = {k: _tuples(v) for k, v in overrides.items()}
     values: dict[str, Any] = {"scenario": scenario, **SCENARIOS[scenario], **overrides}
-    if "n_bs" in overrides and "bs_start" not in overrides:
-        values["bs_start"] = _default_bs_start(int(overrides["n_bs"]))
+    n_bs = overrides.get("n_bs")
+    if isinstance(n_bs, int) and not isinstance(n_bs, bool) and "bs_start" not in overrides:
+        values["bs_start"] = _default_bs_start(min(n_bs, 8))
     try:
         return CommNavConfig(**values)
     except ValidationError as err:
         raise ConfigError(_describe(err)) from None
     except TypeError as err:  # pragma: no cover - defensive: pydantic wraps most
         raise ConfigError(str(err)) from None
+
+
+def _tuples(value: Any) -> Any:
+    """TOML's and JSON's arrays as the tuples the fields declare, nested."""
+    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
 
 
 def _default_bs_start(n_bs: int) -> tuple[tuple[float, float], ...]:

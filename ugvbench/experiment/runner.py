@@ -20,6 +20,7 @@ Tables (pandas DataFrames):
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -31,9 +32,21 @@ import torch
 
 from ugvbench.algos.base import RECORD_COLUMNS, Learner, UpdateRecord
 from ugvbench.algos.registry import get, make_config
+from ugvbench.config_values import FieldError, check_finite
+from ugvbench.env import scenario_config
+from ugvbench.env.pz_batch import is_pettingzoo_scenario
 from ugvbench.experiment.envs import TRAJECTORY_COLUMNS, RunEnv, make_run_env
 
-__all__ = ["EVAL_SEED", "TRAJECTORY_EPISODES", "WALL_COLUMNS", "RunConfig", "RunResult", "run"]
+__all__ = [
+    "EVAL_SEED",
+    "RUN_LIMITS",
+    "TRAJECTORY_EPISODES",
+    "WALL_COLUMNS",
+    "DivergedError",
+    "RunConfig",
+    "RunResult",
+    "run",
+]
 
 #: Root of the evaluation seeds: evaluation episode i is seeded by SeedSequence([EVAL_SEED, i]).
 EVAL_SEED = 20_240_601
@@ -43,6 +56,16 @@ WALL_COLUMNS = ("wall_s",)
 TRAJECTORY_EPISODES = 4
 
 ProgressFn = Callable[[int, int, float], None]
+
+#: The bounds of a run's integer settings (a typo such as ``seeds = 10**9`` is named at once).
+RUN_LIMITS: dict[str, tuple[int, int]] = {
+    "seed": (0, 2**32 - 1),
+    "episodes": (1, 10_000_000),
+    "num_envs": (1, 4_096),
+    "eval_every": (0, 10_000_000),
+    "eval_episodes": (0, 10_000),
+    "threads": (1, 256),
+}
 
 
 @dataclass
@@ -61,16 +84,18 @@ class RunConfig:
     threads: int = 1
 
     def __post_init__(self) -> None:
-        checks = {
-            "episodes": self.episodes >= 1,
-            "num_envs": self.num_envs >= 1,
-            "eval_every": self.eval_every >= 0,
-            "eval_episodes": self.eval_episodes >= 0,
-            "threads": self.threads >= 1,
-        }
-        for name, ok in checks.items():
-            if not ok:
-                raise ValueError(f"{name}: must be positive, got {getattr(self, name)}")
+        for name, (low, high) in RUN_LIMITS.items():
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise FieldError(name, f"must be an integer, got {value!r}")
+            if not low <= value <= high:
+                raise FieldError(name, f"must lie in [{low:,}, {high:,}], got {value:,}")
+        get(self.algorithm)  # an unknown name is named with the known ones
+        make_config(self.algorithm, **self.algo_overrides)  # FieldError naming the field
+        if is_pettingzoo_scenario(self.scenario):  # its arguments are checked when it is built
+            check_finite(self.env_overrides, "env")
+        else:
+            scenario_config(self.scenario, **self.env_overrides)  # ConfigError naming the field
 
     @property
     def resolved_eval_every(self) -> int:
@@ -140,14 +165,15 @@ class _Loop:
             t["learn_s"] += t3 - t2
             acc.add(reward, info)
             obs = next_obs
-            self.log_updates(records, hp)
+            self.log_updates(records, hp, first + b)
         metrics = acc.result()
+        _check_returns(metrics["return"], first)
         wall = time.perf_counter() - self.start
         for i in range(b):
             row = {"episode": first + i, **{k: float(v[i]) for k, v in metrics.items()}}
             self.episode_rows.append({**row, **hp, "wall_s": wall})
         tick = time.perf_counter()
-        self.log_updates(learner.end_episodes(first + b, metrics["return"]), hp)
+        self.log_updates(learner.end_episodes(first + b, metrics["return"]), hp, first + b)
         t["learn_s"] += time.perf_counter() - tick
         return metrics
 
@@ -158,10 +184,12 @@ class _Loop:
         if frame is not None:
             self.trajectory_frames.append(frame)
 
-    def log_updates(self, records: list[UpdateRecord], hp: dict[str, float]) -> None:
+    def log_updates(self, records: list[UpdateRecord], hp: dict[str, float], episode: int) -> None:
         """The update table's rows: each record with the transitions so far and ``hp`` (the
-        hyperparameters in force for the batch), unless the record gives its step's own."""
+        hyperparameters in force for the batch), unless the record gives its step's own.
+        A non-finite loss is :class:`DivergedError` (``episode``: the batch's last)."""
         for r in records:
+            _check_record(r, episode)
             self.update_rows.append({**r, "transitions": self.learner.transitions, **hp, **r})
 
     def evaluate(self, after: int, round_: int, record_paths: bool = False) -> None:
@@ -182,12 +210,42 @@ class _Loop:
             acc.add(reward, info)
             self.record_paths(n, keep, t)
         metrics = acc.result()
+        _check_returns(metrics["return"], after, evaluation=True)
         for i in range(n):
             row = {"eval_round": round_, "after_episodes": after, "eval_episode": i}
             self.eval_rows.append({**row, **{k: float(v[i]) for k, v in metrics.items()}})
         self.timing["eval_s"] += time.perf_counter() - tick
         if self.on_evaluate is not None:
             self.on_evaluate(self.learner, self.env, after)
+
+
+class DivergedError(RuntimeError):
+    """A run whose losses or returns became non-finite: it is stored as failed, never as
+    complete."""
+
+
+def _check_returns(returns: np.ndarray, first: int, evaluation: bool = False) -> None:
+    """Training episodes ``first + 1 ..`` (or the evaluation after ``first`` episodes) must
+    have finite returns."""
+    bad = np.flatnonzero(~np.isfinite(returns))
+    if len(bad):
+        i = int(bad[0])
+        what = "an evaluation return" if evaluation else "the return"
+        raise DivergedError(
+            f"diverged at episode {first if evaluation else first + i + 1}: {what} is "
+            f"{returns[i]} (a non-finite action or reward); the run is stored as failed"
+        )
+
+
+def _check_record(record: UpdateRecord, episode: int) -> None:
+    """The critic's loss must be finite; any other value may be NaN (a loss the step did
+    not compute, e.g. TD3's delayed actor) but not infinite."""
+    for key, v in record.items():
+        if isinstance(v, float) and (math.isinf(v) or (key == "critic_loss" and v != v)):
+            raise DivergedError(
+                f"diverged at episode {episode}: {key} of agent {record.get('agent')} is {v} "
+                f"at gradient step {record.get('update')}; the run is stored as failed"
+            )
 
 
 def run(

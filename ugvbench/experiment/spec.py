@@ -15,6 +15,7 @@ import hashlib
 import json
 import re
 import tomllib
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, Literal
@@ -23,10 +24,14 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ugvbench import __version__
 from ugvbench.algos import registry
+from ugvbench.config_values import FieldError
 from ugvbench.experiment.envs import ENV_ERRORS, env_config
-from ugvbench.experiment.runner import RunConfig
+from ugvbench.experiment.runner import RUN_LIMITS, RunConfig
 
 __all__ = [
+    "MAX_RUNS",
+    "MAX_SEEDS",
+    "NAME_PATTERN",
     "SCALES",
     "ExperimentSpec",
     "PlannedRun",
@@ -37,9 +42,23 @@ __all__ = [
     "load_spec",
     "plan_runs",
     "run_id",
+    "valid_name",
 ]
 
 SCALES = ("paper", "small", "smoke")
+#: Experiment and variant names: slugs, so that a name never leaves the results folder when
+#: it becomes a path (``results/<experiment>/``) and reads the same in every table.
+NAME_PATTERN = r"^[a-z0-9][a-z0-9-]*$"
+#: Seeds per (variant, method) and runs per sweep: far above the paper's 5 seeds and 260 runs.
+MAX_SEEDS = 1_000
+MAX_RUNS = 10_000
+
+
+def valid_name(name: object) -> bool:
+    """Whether ``name`` is a slug of :data:`NAME_PATTERN` (at most 64 characters)."""
+    return (
+        isinstance(name, str) and len(name) <= 64 and re.fullmatch(NAME_PATTERN, name) is not None
+    )
 
 
 class SpecError(ValueError):
@@ -49,13 +68,26 @@ class SpecError(ValueError):
 class ScaleSpec(BaseModel):
     """The budget of every run at one scale."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
-    episodes: int = Field(gt=0, description="Training episodes per run (paper: 60,000).")
-    seeds: int = Field(gt=0, description="Seeds per (variant, algorithm): 0 .. seeds - 1.")
-    num_envs: int = Field(64, gt=0, description="Environments stepped together.")
-    eval_every: int = Field(0, ge=0, description="Episodes between evaluations; 0: a tenth.")
-    eval_episodes: int = Field(10, ge=0, description="Episodes per evaluation.")
+    episodes: int = Field(
+        gt=0, le=RUN_LIMITS["episodes"][1], description="Training episodes per run (paper: 60,000)."
+    )
+    seeds: int = Field(
+        gt=0, le=MAX_SEEDS, description="Seeds per (variant, algorithm): 0 .. seeds - 1."
+    )
+    num_envs: int = Field(
+        64, gt=0, le=RUN_LIMITS["num_envs"][1], description="Environments stepped together."
+    )
+    eval_every: int = Field(
+        0,
+        ge=0,
+        le=RUN_LIMITS["eval_every"][1],
+        description="Episodes between evaluations; 0: a tenth.",
+    )
+    eval_episodes: int = Field(
+        10, ge=0, le=RUN_LIMITS["eval_episodes"][1], description="Episodes per evaluation."
+    )
     algo_overrides: dict[str, Any] = Field(
         default_factory=dict,
         description="Config fields set for every method whose config has them.",
@@ -69,9 +101,9 @@ class ScaleSpec(BaseModel):
 class VariantSpec(BaseModel):
     """A scenario with environment overrides, e.g. main with mobile_bs = false."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
-    name: str = Field(min_length=1)
+    name: str = Field(pattern=NAME_PATTERN, max_length=64)
     scenario: str
     env: dict[str, Any] = Field(default_factory=dict)
 
@@ -79,13 +111,13 @@ class VariantSpec(BaseModel):
 class ExperimentSpec(BaseModel):
     """One paper experiment (SPEC 9)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
-    name: str = Field(min_length=1)
+    name: str = Field(pattern=NAME_PATTERN, max_length=64)
     description: str = ""
     paper_figures: list[str] = Field(default_factory=list)
     algorithms: list[str] = Field(min_length=1)
-    variants: list[VariantSpec] = Field(min_length=1)
+    variants: list[VariantSpec] = Field(min_length=1, max_length=64)
     scales: dict[Literal["paper", "small", "smoke"], ScaleSpec]
 
     @field_validator("algorithms")
@@ -99,6 +131,15 @@ class ExperimentSpec(BaseModel):
         if len(set(names)) != len(names):
             raise ValueError("an algorithm is listed twice")
         return names
+
+    @field_validator("variants")
+    @classmethod
+    def _distinct_variants(cls, variants: list[VariantSpec]) -> list[VariantSpec]:
+        names = [v.name for v in variants]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise ValueError(f"variant name(s) {twice} given twice; every variant needs its own")
+        return variants
 
     @field_validator("scales")
     @classmethod
@@ -132,10 +173,44 @@ class PlannedRun:
         }
 
 
-def _line_of(text: str, key: str) -> int | None:
-    pattern = re.compile(rf"^\s*{re.escape(key)}\s*=", re.MULTILINE)
-    m = pattern.search(text)
-    return text.count("\n", 0, m.start()) + 1 if m else None
+_HEADER = re.compile(r"^\s*\[(\[?)\s*([^\[\]]+?)\s*\]\]?\s*(#.*)?$")
+_KEY = re.compile(r"^\s*([A-Za-z0-9_.\"' -]+?)\s*=")
+
+
+def _parts(dotted: str) -> list[str]:
+    return [p.strip().strip("\"'") for p in dotted.split(".")]
+
+
+def _line_of(text: str, loc: list[str]) -> int | None:
+    """The line of the key at ``loc`` (e.g. ``["scales", "small", "episodes"]``, or
+    ``["variants", "1", "env", "n_ugvs"]`` with an array's index) inside its own table, or of
+    the nearest enclosing key or table there is (an inline table's key); None if none is.
+
+    A light reading of TOML's table headers and keys, enough to point at the right one of
+    several ``episodes = ...`` lines (one per scale)."""
+    table: list[str] = []
+    arrays: dict[str, int] = {}
+    best, line_no = 0, None
+    for n, line in enumerate(text.splitlines(), 1):
+        header = _HEADER.match(line)
+        if header:
+            path: list[str] = []
+            for part in _parts(header.group(2)):
+                path.append(part)
+                key = ".".join(path)
+                if header.group(1) and len(path) == len(_parts(header.group(2))):
+                    arrays[key] = arrays.get(key, -1) + 1  # a new element of [[array]]
+                if key in arrays:
+                    path.append(str(arrays[key]))
+            table = path
+        else:
+            key = _KEY.match(line)
+            if not key:
+                continue
+            path = table + _parts(key.group(1))
+        if len(path) > best and path == loc[: len(path)]:
+            best, line_no = len(path), n
+    return line_no
 
 
 def _spec_error(path: Path, text: str, err: ValidationError) -> SpecError:
@@ -143,11 +218,17 @@ def _spec_error(path: Path, text: str, err: ValidationError) -> SpecError:
     for e in err.errors():
         loc = [str(x) for x in e["loc"]]
         where = ".".join(loc) or "spec"
-        leaf = next((x for x in reversed(loc) if not x.isdigit()), None)
-        line = _line_of(text, leaf) if leaf else None
+        line = _line_of(text, loc)
         msg = e["msg"]
         if e["type"] == "extra_forbidden":
             msg = "unknown field (misspelt?)"
+        elif e["type"] == "string_pattern_mismatch":
+            msg = (
+                f"{e['input']!r} is not a name of lower-case letters, digits and hyphens "
+                "(e.g. main-comparison); names become folder names"
+            )
+        elif loc and e["type"] != "value_error":
+            msg += f", got {e['input']!r}"
         parts.append(f"{where}{f' (line {line})' if line else ''}: {msg}")
     return SpecError(f"{path}: " + "; ".join(parts))
 
@@ -180,9 +261,14 @@ def find_spec(name_or_path: str) -> Path:
 
 
 def load_spec(name_or_path: str) -> ExperimentSpec:
-    """Parse and validate a spec; every error names the file and the field."""
+    """Parse and validate a spec; every error names the file and the field (with its line)."""
     path = find_spec(name_or_path)
-    text = path.read_text()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise SpecError(f"{path}: not a text file; a spec is UTF-8 TOML text") from None
+    except OSError as err:
+        raise SpecError(f"{path}: cannot read the spec ({err.strerror})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
@@ -191,41 +277,74 @@ def load_spec(name_or_path: str) -> ExperimentSpec:
         spec = ExperimentSpec.model_validate(data)
     except ValidationError as err:
         raise _spec_error(path, text, err) from None
-    for v in spec.variants:  # environment overrides are validated by the environment itself
+    resolved: dict[str, str] = {}
+    for i, v in enumerate(spec.variants):  # environment overrides: checked by the environment
         try:
-            env_config(v.scenario, v.env)
+            env = env_config(v.scenario, v.env)
         except ENV_ERRORS as err:
-            line = _line_of(text, "scenario")
-            raise SpecError(f"{path}: variants[{v.name}] (line {line}): {err}") from None
+            field, _, rest = str(err).partition(": ")
+            if field in v.env:
+                loc, what, msg = ["variants", str(i), "env", field], f"env.{field}", rest
+            else:
+                loc, what, msg = ["variants", str(i), "scenario"], "scenario", str(err)
+            raise SpecError(
+                f"{path}: variants[{v.name}].{what} (line {_line_of(text, loc)}): {msg}"
+            ) from None
+        key = json.dumps(env, sort_keys=True, default=str)
+        if key in resolved:
+            raise SpecError(
+                f"{path}: variants {resolved[key]!r} and {v.name!r} resolve to the same "
+                f"environment (line {_line_of(text, ['variants', str(i)])}); their runs would "
+                "be one and the same: drop one, or make them differ"
+            )
+        resolved[key] = v.name
     _check_overrides(path, text, spec)
     return spec
 
 
 def _check_overrides(path: Path, text: str, spec: ExperimentSpec) -> None:
-    """Every algo override must be a field of at least one of the spec's methods' configs."""
+    """Every override must be a field of one of the spec's methods' configs, of a value that
+    field admits; errors name the scale, the method and the field, with its line."""
     known: set[str] = set()
     for name in spec.algorithms:
         known |= {f.name for f in fields(registry.ALGORITHMS[name].config)}
     for scale_name, scale in spec.scales.items():
-        for method, values in scale.method_overrides.items():
-            where = f"{path}: scales.{scale_name}.method_overrides.{method}"
+        where = f"{path}: scales.{scale_name}"
+        for method in scale.method_overrides:
             if method not in spec.algorithms:
-                raise SpecError(f"{where}: not one of the spec's algorithms {spec.algorithms}")
-            cfg = registry.ALGORITHMS[method].config
-            allowed = {f.name for f in fields(cfg)}
-            bad_fields = sorted(set(values) - allowed)
-            if bad_fields:
+                loc = ["scales", scale_name, "method_overrides", method]
                 raise SpecError(
-                    f"{where}.{bad_fields[0]} (line {_line_of(text, bad_fields[0])}): not a config "
-                    f"field of {method}; allowed: {sorted(allowed)}"
+                    f"{where}.method_overrides.{method} (line {_line_of(text, loc)}): not one of "
+                    f"the spec's algorithms {spec.algorithms}"
                 )
         bad = sorted(set(scale.algo_overrides) - known) if known else []
         if bad:
-            key = bad[0]
+            loc = ["scales", scale_name, "algo_overrides", bad[0]]
             raise SpecError(
-                f"{path}: scales.{scale_name}.algo_overrides.{key} (line {_line_of(text, key)}): "
-                f"not a config field of any listed method; allowed: {sorted(known)}"
+                f"{where}.algo_overrides.{bad[0]} (line {_line_of(text, loc)}): not a config "
+                f"field of any listed method; allowed: {sorted(known)}"
             )
+        for method in spec.algorithms:
+            own = scale.method_overrides.get(method, {})
+            try:
+                _overrides(scale, method)
+            except FieldError as err:
+                table = ["method_overrides", method] if err.field in own else ["algo_overrides"]
+                loc = ["scales", scale_name, *table, err.field]
+                raise SpecError(
+                    f"{where}.{'.'.join(table)}.{err.field} (line {_line_of(text, loc)}), "
+                    f"for {method}: {err.message}"
+                ) from None
+
+
+def _overrides(scale: ScaleSpec, method: str) -> dict[str, Any]:
+    """The config overrides of ``method`` at ``scale``: the ``algo_overrides`` its config has,
+    then its ``method_overrides``; checked (:class:`FieldError` naming the field)."""
+    allowed = {f.name for f in fields(registry.ALGORITHMS[method].config)}
+    out = {k: v for k, v in scale.algo_overrides.items() if k in allowed}
+    out.update(scale.method_overrides.get(method, {}))
+    registry.make_config(method, **out)
+    return out
 
 
 def ignored_overrides(spec: ExperimentSpec, scale: str) -> dict[str, list[str]]:
@@ -258,14 +377,16 @@ def plan_runs(
     algorithms: list[str] | None = None,
     episodes: int | None = None,
 ) -> list[PlannedRun]:
-    """The run matrix of ``spec`` at ``scale``, with command-line overrides."""
+    """The run matrix of ``spec`` at ``scale``, with command-line overrides; its size is
+    checked (:data:`MAX_RUNS`) before any run is built."""
     if scale not in SCALES:
         raise SpecError(f"--scale: unknown scale {scale!r}; choose one of {list(SCALES)}")
     s = spec.scales[scale]  # type: ignore[index]
-    if seeds is not None and seeds < 1:
-        raise SpecError(f"--seeds: must be at least 1, got {seeds}")
-    if episodes is not None and episodes < 1:
-        raise SpecError(f"--episodes: must be at least 1, got {episodes}")
+    if seeds is not None and not 1 <= seeds <= MAX_SEEDS:
+        raise SpecError(f"--seeds: must lie in [1, {MAX_SEEDS:,}], got {seeds:,}")
+    low, high = RUN_LIMITS["episodes"]
+    if episodes is not None and not low <= episodes <= high:
+        raise SpecError(f"--episodes: must lie in [{low:,}, {high:,}], got {episodes:,}")
     names = list(spec.algorithms)
     if algorithms:
         unknown = [a for a in algorithms if a not in spec.algorithms]
@@ -274,16 +395,27 @@ def plan_runs(
                 f"--algorithms: {unknown} not in experiment {spec.name}; its methods: {names}"
             )
         names = [a for a in names if a in algorithms]
-    runs = []
+    n_seeds = seeds if seeds is not None else s.seeds
+    total = len(spec.variants) * len(names) * n_seeds
+    if total > MAX_RUNS:
+        raise SpecError(
+            f"{spec.name}: {total:,} runs at the {scale} scale ({len(spec.variants)} variants x "
+            f"{len(names)} methods x {n_seeds:,} seeds), more than {MAX_RUNS:,}; lower --seeds "
+            "or split the sweep with --algorithms"
+        )
+    return list(_iter_runs(spec, scale, names, n_seeds, episodes))
+
+
+def _iter_runs(
+    spec: ExperimentSpec, scale: str, names: list[str], n_seeds: int, episodes: int | None
+) -> Iterator[PlannedRun]:
+    s = spec.scales[scale]  # type: ignore[index]
     for variant in spec.variants:
         env = env_config(variant.scenario, variant.env)
         for name in names:
-            entry = registry.ALGORITHMS[name]
-            allowed = {f.name for f in fields(entry.config)}
-            overrides: dict[str, Any] = {k: v for k, v in s.algo_overrides.items() if k in allowed}
-            overrides.update(s.method_overrides.get(name, {}))
+            overrides = _overrides(s, name)
             algo_cfg = asdict(registry.make_config(name, **overrides))
-            for seed in range(seeds if seeds is not None else s.seeds):
+            for seed in range(n_seeds):
                 cfg = RunConfig(
                     algorithm=name,
                     scenario=variant.scenario,
@@ -308,15 +440,12 @@ def plan_runs(
                     ],
                     "ugvbench": __version__,
                 }
-                runs.append(
-                    PlannedRun(
-                        experiment=spec.name,
-                        variant=variant.name,
-                        algorithm=name,
-                        seed=seed,
-                        config=cfg,
-                        run_id=run_id(payload),
-                        scale=scale,
-                    )
+                yield PlannedRun(
+                    experiment=spec.name,
+                    variant=variant.name,
+                    algorithm=name,
+                    seed=seed,
+                    config=cfg,
+                    run_id=run_id(payload),
+                    scale=scale,
                 )
-    return runs

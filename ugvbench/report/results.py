@@ -9,6 +9,7 @@ schema, an unreadable manifest or table of a complete run, or a table of foreign
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -149,7 +150,7 @@ class ExperimentResults:
         """The resolved environment config a run was trained on (from its manifest)."""
         for m in self.manifests:
             if m["run_id"] == run_id:
-                return CommNavConfig(**m["resolved"]["env"])
+                return CommNavConfig.model_validate_json(json.dumps(m["resolved"]["env"]))
         raise KeyError(f"run {run_id} is not a complete run of {self.name}")
 
     def budget(self) -> int:
