@@ -1,5 +1,6 @@
 """The command line lists only the commands that exist."""
 
+import pytest
 import typer
 from typer.testing import CliRunner
 
@@ -62,3 +63,128 @@ def test_check_lock_passes_on_the_checkout_and_fails_on_a_disagreement(monkeypat
     (tmp_path / "requirements.lock").write_text("numpy>=1\n")
     res = CliRunner().invoke(app, ["check-lock"])
     assert res.exit_code == 2 and "not an exact pin" in res.output and "Traceback" not in res.output
+
+
+# --- bad input: a clear error naming the field, never a traceback (issue 14) -------------------
+def _said(res) -> str:
+    return " ".join(res.output.split())
+
+
+TRAIN = ["train", "--algorithm", "maddpg", "--episodes", "8", "--num-envs", "4"]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--set", "batch_size=16.5"], "--set batch_size=16.5: should be a valid integer"),
+        (["--set", "batch_size=true"], "--set batch_size=True: should be a valid integer"),
+        (["--set", "batch_size=1e20"], "--set batch_size=1e+20: should be a valid integer"),
+        (["--set", "hidden=100000000000"], "--set hidden=100000000000: must be at most 1,024"),
+        (["--set", "actor_lr=Infinity"], "--set actor_lr=inf: should be a finite number"),
+        (["--set", "actor_lr=-1e-3"], "--set actor_lr=-0.001: must be positive"),
+        (["--env", "w_comm=NaN"], "--env w_comm: Input should be a finite number"),
+        (["--env", "tx_power_dbm=Infinity"], "--env tx_power_dbm: Input should be a finite"),
+        (["--env", "mobile_bs=yes"], "--env mobile_bs: Input should be a valid boolean"),
+        (["--seed", "-1"], "--seed seed=-1: must lie in [0, 4,294,967,295]"),
+        (["--episodes", "100000000000"], "--episodes episodes=100000000000: must lie in"),
+    ],
+)
+def test_train_refuses_bad_values_before_training(tmp_path, monkeypatch, args, message):
+    monkeypatch.setattr(
+        "ugvbench.experiment.runner.run", lambda *a, **k: pytest.fail("training started")
+    )
+    res = CliRunner().invoke(app, [*TRAIN, "--out", str(tmp_path / "out"), *args])
+    assert res.exit_code == 2, res.output
+    assert message in _said(res) and "Traceback" not in res.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_train_checks_that_its_output_is_writable_before_training(tmp_path, monkeypatch):
+    from ugvbench.experiment import run_files
+
+    monkeypatch.setattr(
+        "ugvbench.experiment.runner.run", lambda *a, **k: pytest.fail("training started")
+    )
+    (tmp_path / "file").write_text("x")
+    res = CliRunner().invoke(app, [*TRAIN, "--out", str(tmp_path / "file")])
+    assert res.exit_code == 2 and "file: not a folder" in _said(res)
+
+    def denied(*a, **kw):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(run_files.tempfile, "mkstemp", denied)
+    res = CliRunner().invoke(app, [*TRAIN, "--out", str(tmp_path / "ro")])
+    assert res.exit_code == 2 and "ro: cannot write here (Permission denied)" in _said(res)
+
+
+def test_report_of_no_results_is_an_error_not_an_empty_report(tmp_path):
+    runner = CliRunner()
+    res = runner.invoke(app, ["report", "--results", str(tmp_path / "nowhere")])
+    assert res.exit_code == 2 and "nowhere: no such results folder" in _said(res)
+    (tmp_path / "file").write_text("x")
+    res = runner.invoke(app, ["report", "--results", str(tmp_path / "file")])
+    assert res.exit_code == 2 and "file: not a folder" in _said(res)
+    run_dir = tmp_path / "one-run"
+    run_dir.mkdir()
+    (run_dir / "run.json").write_text("{}")
+    res = runner.invoke(app, ["report", "--results", str(run_dir)])
+    assert res.exit_code == 2 and "holds no results of `ugvbench run`" in _said(res)
+    assert "`ugvbench train --out`" in _said(res)
+    assert not (run_dir / "report").exists()
+
+
+def test_status_names_what_it_skips_and_what_changed(tmp_path):
+    import json
+
+    from tests.experiment.conftest import SPEC
+    from ugvbench.experiment.spec import load_spec, plan_runs
+    from ugvbench.experiment.store import ExperimentStore
+    from ugvbench.experiment.sweep import run_sweep
+
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(SPEC)
+    results = tmp_path / "results"
+    runs = plan_runs(load_spec(str(spec)), "smoke", algorithms=["random"])
+    run_sweep(runs, results, workers=1)
+    store = ExperimentStore(results, "tiny")
+    (results / "foreign" / "manifests").mkdir(parents=True)
+    (results / "foreign" / "manifests" / "x.json").write_text("[1, 2]")
+    (store.dir / "manifests" / "abc.json").write_text("[1, 2]")
+    (store.dir / "manifests" / "def.json").write_text(json.dumps({"status": "complete"}))
+    evals = store.path("evals", runs[1].run_id)
+    evals.write_bytes(evals.read_bytes()[:-1] + b"!")
+    res = CliRunner().invoke(app, ["status", "--results", str(results)])
+    said = _said(res)
+    assert res.exit_code == 0, res.output
+    assert "skipped" in said and "foreign: not a results folder of ugvbench" in said
+    assert "abc.json: not a run manifest (a JSON list, not an object)" in said
+    assert "def.json: its run_id None is not its file name's 'def'" in said
+    assert f"tiny: changed: {evals}" in said and "`ugvbench run` reruns" in said
+    res = CliRunner().invoke(app, ["status", "--results", str(results), "--no-verify"])
+    assert "changed" not in _said(res)  # sizes alone: the same size
+    (tmp_path / "file").write_text("x")
+    res = CliRunner().invoke(app, ["status", "--results", str(tmp_path / "file")])
+    assert res.exit_code == 2 and "not a folder" in _said(res)
+
+
+def test_a_hostile_spec_name_writes_nothing_outside_the_results(tmp_path):
+    from tests.experiment.conftest import SPEC
+
+    spec = tmp_path / "evil.toml"
+    spec.write_text(SPEC.replace('name = "tiny"', 'name = "../../escaped"'))
+    res = CliRunner().invoke(app, ["run", str(spec), "--results", str(tmp_path / "r" / "s")])
+    assert res.exit_code == 2 and "'../../escaped' is not a name" in _said(res)
+    assert not (tmp_path / "escaped").exists() and not (tmp_path / "r").exists()
+
+
+def test_ray_missing_is_named_with_its_extra(tmp_path, monkeypatch):
+    import sys
+
+    from tests.experiment.conftest import SPEC
+
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(SPEC)
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if Ray were not installed
+    args = ["run", str(spec), "--scale", "smoke", "--backend", "ray", "--results", str(tmp_path)]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 2 and "pip install 'ugvbench[ray]'" in _said(res)

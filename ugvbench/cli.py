@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, NoReturn
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 app = typer.Typer(
@@ -25,6 +26,12 @@ app.add_typer(render_app, name="render")
 app.add_typer(bench_app, name="bench")
 
 console = Console()
+
+
+def _fail(err: object, code: int = 2) -> NoReturn:
+    """Print an error (its text escaped: rich would take ``[ray]`` for markup) and exit."""
+    console.print(f"[red]error:[/] {escape(str(err))}", soft_wrap=True)
+    raise typer.Exit(code) from None
 
 
 SetOpt = Annotated[
@@ -47,9 +54,30 @@ def _parse_assignments(items: list[str], option: str) -> dict[str, Any]:
             raise typer.BadParameter(f"{item!r}: expected key=value", param_hint=option)
         try:
             out[key.strip()] = json.loads(raw)
-        except json.JSONDecodeError:
+        except (json.JSONDecodeError, RecursionError):
             out[key.strip()] = raw
     return out
+
+
+def _run_config(env: list[str], set_: list[str], **settings: Any) -> Any:
+    """The RunConfig of ``train`` and ``diagnose``, checked before any work: a bad value is an
+    error naming its option and field (``--set batch_size=16.5``), never a traceback later."""
+    from ugvbench.config_values import FieldError
+    from ugvbench.env import ConfigError
+    from ugvbench.experiment.runner import RunConfig
+
+    env_overrides = _parse_assignments(env, "--env")
+    algo_overrides = _parse_assignments(set_, "--set")
+    try:
+        return RunConfig(env_overrides=env_overrides, algo_overrides=algo_overrides, **settings)
+    except FieldError as err:
+        option = "--set" if err.field in algo_overrides else "--" + err.field.replace("_", "-")
+        value = algo_overrides.get(err.field, settings.get(err.field))
+        _fail(f"{option} {err.field}={value!r}: {err.message}")
+    except ConfigError as err:
+        _fail(f"--env {err}")
+    except ValueError as err:  # an unknown algorithm, scenario or PettingZoo argument
+        _fail(err)
 
 
 @app.command()
@@ -81,24 +109,23 @@ def train(
         TimeRemainingColumn,
     )
 
-    from ugvbench.algos import registry
     from ugvbench.env import ConfigError
-    from ugvbench.experiment.run_files import write_run_dir
-    from ugvbench.experiment.runner import RunConfig, run
+    from ugvbench.experiment.run_files import StoreError, check_writable, write_run_dir
+    from ugvbench.experiment.runner import run
 
+    cfg = _run_config(
+        env,
+        set_,
+        algorithm=algorithm,
+        scenario=scenario,
+        seed=seed,
+        episodes=episodes,
+        num_envs=num_envs,
+        eval_every=eval_every,
+        eval_episodes=eval_episodes,
+    )
     try:
-        registry.get(algorithm)
-        cfg = RunConfig(
-            algorithm=algorithm,
-            scenario=scenario,
-            seed=seed,
-            episodes=episodes,
-            num_envs=num_envs,
-            eval_every=eval_every,
-            eval_episodes=eval_episodes,
-            env_overrides=_parse_assignments(env, "--env"),
-            algo_overrides=_parse_assignments(set_, "--set"),
-        )
+        check_writable(out)  # before training, not after
         columns = [
             TextColumn(f"[bold]{algorithm}[/] {scenario} seed {seed}"),
             BarColumn(),
@@ -113,10 +140,12 @@ def train(
             result = run(
                 cfg, progress=lambda done, total, ret: bar.update(task, completed=done, ret=ret)
             )
-    except (ValueError, ConfigError) as err:
-        console.print(f"[red]error:[/] {err}")
-        raise typer.Exit(2) from None
-    paths = write_run_dir(result, out)
+    except (ValueError, ConfigError, StoreError) as err:
+        _fail(err)
+    try:
+        paths = write_run_dir(result, out)
+    except StoreError as err:
+        _fail(err)
     final = result.evals[result.evals.eval_round == result.evals.eval_round.max()]
     console.print(
         f"final evaluation return {final['return'].mean():.1f} over {len(final)} episodes; "
@@ -149,7 +178,7 @@ def diagnose(
     from ugvbench.algos import registry
     from ugvbench.algos.diagnostics import Probe, check_probeable, probe
     from ugvbench.env import ConfigError
-    from ugvbench.experiment.runner import EVAL_SEED, RunConfig, run
+    from ugvbench.experiment.runner import EVAL_SEED, run
 
     probes: list[Probe] = []
     seeds = [np.random.SeedSequence([EVAL_SEED, 10_000 + i]) for i in range(probe_episodes)]
@@ -157,24 +186,23 @@ def diagnose(
     def measure(learner: Any, run_env: Any, done: int) -> None:
         probes.append(probe(learner, run_env, done, probe_episodes, seeds))
 
+    cfg = _run_config(
+        env,
+        set_,
+        algorithm=algorithm,
+        scenario=scenario,
+        seed=seed,
+        episodes=episodes,
+        num_envs=num_envs,
+        eval_every=every,
+        eval_episodes=probe_episodes,
+    )
     try:
-        cfg = RunConfig(
-            algorithm=algorithm,
-            scenario=scenario,
-            seed=seed,
-            episodes=episodes,
-            num_envs=num_envs,
-            eval_every=every,
-            eval_episodes=probe_episodes,
-            env_overrides=_parse_assignments(env, "--env"),
-            algo_overrides=_parse_assignments(set_, "--set"),
-        )
         check_probeable(registry.get(algorithm).learner)  # before training, not after
         with console.status(f"training {algorithm} on {scenario} and probing every {every}"):
             result = run(cfg, on_evaluate=measure)
     except (ValueError, ConfigError) as err:
-        console.print(f"[red]error:[/] {err}")
-        raise typer.Exit(2) from None
+        _fail(err)
     evals = result.evals.groupby("after_episodes")["return"].mean()
     table = Table(title=f"{algorithm} on {scenario}, seed {seed}: probes over training")
     cols = ("episodes", "steps", "eval", "|a|", "sat.", "consist.", "align.", "vel.", "Q(s0)")
@@ -249,8 +277,7 @@ def bench_env(
     try:
         result = run_env_bench(batch_sizes=batch, seconds=seconds, rounds=rounds)
     except MPE2Unavailable as err:
-        console.print(f"[red]error:[/] {err}")
-        raise typer.Exit(2) from None
+        _fail(err)
     if as_json:
         typer.echo(json.dumps(result.to_json()))
         return
@@ -287,8 +314,7 @@ def check_lock(
     try:
         problems = check_project(root, installed=installed)
     except LockError as err:
-        console.print(f"[red]error:[/] {err}")
-        raise typer.Exit(2) from None
+        _fail(err)
     for p in problems:
         console.print(f"[red]lock:[/] {p}", soft_wrap=True)
     if problems:
@@ -320,8 +346,7 @@ def _planned(
         spec = load_spec(experiment)
         return spec, plan_runs(spec, scale, seeds=seeds, algorithms=algorithms, episodes=episodes)
     except SpecError as err:
-        console.print(f"[red]error:[/] {err}")
-        raise typer.Exit(2) from None
+        _fail(err)
 
 
 @app.command("list")
@@ -352,6 +377,10 @@ def list_() -> None:
     console.print("scenarios: " + ", ".join(SCENARIOS))
 
 
+#: Rows of the run matrix that ``plan`` prints (the totals count every run).
+PLAN_ROWS = 200
+
+
 @app.command()
 def plan(
     experiment: Annotated[str, typer.Argument(help="A spec name in experiments/ or a TOML path.")],
@@ -374,8 +403,7 @@ def plan(
         store.check_schema()
         timings = load_timings()
     except (StoreError, TimingsError) as err:
-        console.print(f"[red]error:[/] {err}")
-        raise typer.Exit(2) from None
+        _fail(err)
     status = classify(runs, store)
     table = Table(title=f"{spec.name} at {scale} scale")
     for col in ("variant", "algorithm", "seed", "episodes", "run id", "status", "est. CPU"):
@@ -394,16 +422,19 @@ def plan(
                 unmeasured.add(r.algorithm)
         elif status[r.run_id] != "complete":
             todo_s += est
-        table.add_row(
-            r.variant,
-            r.algorithm,
-            str(r.seed),
-            f"{r.config.episodes:,}",
-            r.run_id,
-            status[r.run_id],
-            f"{est / 60:.1f} min" if est is not None else "-",
-        )
+        if table.row_count < PLAN_ROWS:
+            table.add_row(
+                r.variant,
+                r.algorithm,
+                str(r.seed),
+                f"{r.config.episodes:,}",
+                r.run_id,
+                status[r.run_id],
+                f"{est / 60:.1f} min" if est is not None else "-",
+            )
     console.print(table)
+    if len(runs) > PLAN_ROWS:
+        console.print(f"(the first {PLAN_ROWS} of {len(runs):,} runs shown)")
     done = sum(s == "complete" for s in status.values())
     summary = f"{len(runs)} runs: {done} complete"
     if without < len(runs):
@@ -462,8 +493,7 @@ def run_(
             ray_address=ray_address,
         )
     except (StoreError, ValueError, RuntimeError) as err:
-        console.print(f"[red]error:[/] {err}")
-        raise typer.Exit(2) from None
+        _fail(err)
     except KeyboardInterrupt:
         console.print("[yellow]interrupted[/]: finished runs are stored; run again to resume")
         raise typer.Exit(130) from None
@@ -471,31 +501,65 @@ def run_(
         raise typer.Exit(1)
 
 
-@app.command()
-def status(results: ResultsOpt = Path("results")) -> None:
-    """What the results store holds: runs per experiment and method, and their states."""
-    from ugvbench.experiment.store import ExperimentStore
+VerifyOpt = Annotated[
+    bool,
+    typer.Option(
+        "--verify/--no-verify",
+        help="Hash every stored file against its manifest (--no-verify: sizes only, faster).",
+    ),
+]
 
-    if not results.is_dir():
+
+@app.command()
+def status(results: ResultsOpt = Path("results"), verify: VerifyOpt = True) -> None:
+    """What the results store holds: runs per experiment and method, and their states (each
+    file checked against the content hash its manifest records)."""
+    from ugvbench.experiment.spec import valid_name
+    from ugvbench.experiment.store import ExperimentStore, StoreError
+
+    if not results.exists():
         console.print(f"{results}: no results yet")
         return
+    if not results.is_dir():
+        _fail(f"{results}: not a folder; --results names the folder of the results")
     table = Table(title=f"results in {results}")
-    for col in ("experiment", "algorithm", "complete", "failed", "last ended"):
+    for col in ("experiment", "algorithm", "complete", "failed", "not valid", "last ended"):
         table.add_column(col)
+    notes: list[str] = []
     for exp_dir in sorted(p for p in results.iterdir() if p.is_dir()):
+        if (exp_dir / "report.md").exists() and not (exp_dir / "store.json").exists():
+            continue  # `ugvbench report`'s own folder
+        if not valid_name(exp_dir.name) or not (exp_dir / "store.json").is_file():
+            notes.append(f"skipped {exp_dir}: not a results folder of ugvbench (no store.json)")
+            continue
         store = ExperimentStore(results, exp_dir.name)
+        try:
+            store.check_schema()
+            manifests = store.manifests()
+        except StoreError as err:
+            notes.append(f"skipped {exp_dir}: {err}")
+            continue
+        notes += [f"skipped {p}: {why}" for p, why in store.skipped.items()]
         by_algo: dict[str, list[dict[str, Any]]] = {}
-        for m in store.manifests():
-            by_algo.setdefault(m.get("algorithm", "?"), []).append(m)
+        for m in manifests:
+            by_algo.setdefault(str(m["algorithm"]), []).append(m)
         for algo, ms in sorted(by_algo.items()):
+            states = [store.check(m["run_id"], verify) for m in ms]
+            invalid = [s for s in states if s.status in ("partial", "changed")]
+            notes += [f"{exp_dir.name}: {s.status}: {s.reason}" for s in invalid]
             table.add_row(
                 exp_dir.name,
-                algo,
-                str(sum(store.status(m["run_id"]) == "complete" for m in ms)),
-                str(sum(m.get("status") == "failed" for m in ms)),
+                escape(algo),
+                str(sum(s.status == "complete" for s in states)),
+                str(sum(s.status == "failed" for s in states)),
+                str(len(invalid)),
                 max(str(m.get("ended", "")) for m in ms)[:19],
             )
     console.print(table)
+    for line in notes:
+        console.print(f"[yellow]{escape(line)}[/]", soft_wrap=True)
+    if any(": changed: " in n or ": partial: " in n for n in notes):
+        console.print("`ugvbench run` reruns the runs that are not valid")
 
 
 @app.command()
@@ -521,8 +585,10 @@ def report(
             help="Processes drawing figures [default: up to 2, the cores there are].", min=1
         ),
     ] = None,
+    verify: VerifyOpt = True,
 ) -> None:
-    """Every figure and the paper's claims, from the stored results alone."""
+    """Every figure and the paper's claims, from the stored results alone (every table read
+    is first checked against the content hash its manifest records)."""
     from ugvbench.experiment.spec import SpecError
     from ugvbench.experiment.store import StoreError
     from ugvbench.report.build import make_report
@@ -537,21 +603,21 @@ def report(
             tuple(fmt),
             on_figure=lambda stem: console.print(f"[dim]drew {stem}[/dim]"),
             jobs=jobs,
+            verify=verify,
         )
     except (SpecError, StoreError, ValueError) as err:
-        console.print(f"[red]error:[/red] {err}")
-        raise typer.Exit(2) from None
+        _fail(err)
     for line in made.missing:
-        console.print(f"[yellow]missing:[/yellow] {line}")
+        console.print(f"[yellow]missing:[/yellow] {escape(line)}", soft_wrap=True)
     for stem, why in made.missing_figures.items():
-        console.print(f"[yellow]not drawn:[/yellow] {stem}: {why}")
+        console.print(f"[yellow]not drawn:[/yellow] {stem}: {escape(why)}", soft_wrap=True)
     table = Table(title="the paper's claims")
     for col in ("#", "experiment", "verdict", "why"):
         table.add_column(col)
     colours = {"supported": "green", "not supported": "red", "inconclusive": "yellow"}
     for c in made.claims:
         v = str(c.verdict)
-        table.add_row(str(c.number), c.experiment, f"[{colours[v]}]{v}[/]", c.reason)
+        table.add_row(str(c.number), c.experiment, f"[{colours[v]}]{v}[/]", escape(c.reason))
     console.print(table)
     n = sum(len(p) for p in made.figures.values())
     console.print(
@@ -586,8 +652,7 @@ def bench_train(
             if save:
                 save_timing(results[-1].timing(), a)
     except (ValueError, TimingsError) as err:
-        console.print(f"[red]error:[/] {err}")
-        raise typer.Exit(2) from None
+        _fail(err)
     if save and not as_json:
         console.print(f"recorded {', '.join(algorithm)} in {TIMINGS}", soft_wrap=True)
     if as_json:

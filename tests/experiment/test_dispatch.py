@@ -65,3 +65,28 @@ def test_run_portable_sends_weights_as_bytes_that_load_safely(tiny_spec):
     assert result.policy == {} and isinstance(weights, bytes)
     loaded = torch.load(io.BytesIO(weights), weights_only=True)
     assert "actor.net.0.weight" in loaded
+
+
+def test_a_local_ray_head_listens_on_loopback_only_without_its_dashboard(tiny_spec, monkeypatch):
+    ray = pytest.importorskip("ray")
+    from ugvbench.experiment.dispatch import RayPool
+
+    seen: dict = {}
+
+    class Stop(Exception):
+        pass
+
+    def init(**kw):
+        seen.clear()
+        seen.update(kw)
+        raise Stop
+
+    monkeypatch.setattr(ray, "init", init)
+    run = _runs(tiny_spec)[:1]
+    with pytest.raises(Stop):
+        _execute(RayPool(None), run)
+    assert seen["address"] == "local"  # a new head, never one found on the machine
+    assert seen["_node_ip_address"] == "127.0.0.1" and seen["include_dashboard"] is False
+    with pytest.raises(Stop):
+        _execute(RayPool("10.1.2.3:6379"), run)  # the user's cluster, as given
+    assert seen["address"] == "10.1.2.3:6379" and "_node_ip_address" not in seen

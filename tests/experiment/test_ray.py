@@ -5,6 +5,7 @@ interface address): ``unshare -n sh -c 'ip link set lo up && pytest -m ray'`` (`
 test-ray``). Outside such a namespace the test is skipped.
 """
 
+import json
 import os
 import secrets
 import socket
@@ -61,3 +62,37 @@ def test_ray_sweep_equals_the_local_sweep(tiny_spec, tmp_path, ray_head, monkeyp
     failing = run_sweep(runs, tmp_path / "ray-fault", backend="ray", ray_address=ray_head)
     assert sorted(r.seed for r, _ in failing.failed) == [1, 1]
     assert "injected fault" in failing.failed[0][1]
+
+
+_LOCAL_HEAD_SWEEP = """
+import json, sys
+import ray
+from ugvbench.experiment.spec import load_spec, plan_runs
+from ugvbench.experiment.sweep import run_sweep
+
+addresses = []
+real_init = ray.init
+
+def init(**kw):
+    out = real_init(**kw)
+    addresses.append(ray.util.get_node_ip_address())
+    return out
+
+ray.init = init
+runs = plan_runs(load_spec(sys.argv[1]), "smoke", seeds=1, algorithms=["random"])
+report = run_sweep(runs, sys.argv[2], backend="ray")
+print(json.dumps([len(report.completed), addresses]))
+"""
+
+
+def test_without_an_address_a_local_head_starts_on_loopback(tiny_spec, tmp_path):
+    """A fresh process (Ray keeps its authentication token per process), its own home for
+    the token that the local head makes."""
+    if not _only_loopback():
+        pytest.skip("run inside a loopback-only network namespace: unshare -n (see module doc)")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}
+    env["HOME"] = str(tmp_path)
+    cmd = [sys.executable, "-c", _LOCAL_HEAD_SWEEP, str(tiny_spec), str(tmp_path / "results")]
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300, check=True)
+    completed, addresses = json.loads(out.stdout.strip().splitlines()[-1])
+    assert completed == 1 and addresses == ["127.0.0.1"]

@@ -113,6 +113,115 @@ def test_resume_after_sigkill_gives_the_uninterrupted_results(tiny_spec, tmp_pat
         pd.testing.assert_frame_equal(a[t], b[t])
 
 
+def test_a_run_whose_file_changed_is_rerun_and_the_sweep_says_why(tiny_spec, tmp_path, capsys):
+    runs = _runs(tiny_spec, algorithms=["random"], seeds=2)
+    run_sweep(runs, tmp_path, workers=1)
+    store = ExperimentStore(tmp_path, "tiny")
+    path = store.path("evals", runs[1].run_id)
+    df = pd.read_parquet(path)
+    df.assign(**{"return": 174.0}).to_parquet(path, index=False)  # same rows, other values
+    capsys.readouterr()
+    report = run_sweep(runs, tmp_path, workers=1)
+    said = capsys.readouterr().out
+    assert report.rerun == {runs[1].run_id: "changed"} and len(report.skipped) == 1
+    assert "rerunning 1 run(s) that were changed since they were stored" in said
+    assert path.name in said.replace("\n", "")
+    assert (pd.read_parquet(path)["return"] != 174.0).all()  # the run's own values again
+
+
+def test_a_forced_rerun_that_fails_keeps_the_complete_result(tiny_spec, tmp_path, monkeypatch):
+    runs = _runs(tiny_spec, algorithms=["random"], seeds=1)
+    run_sweep(runs, tmp_path, workers=1)
+    store = ExperimentStore(tmp_path, "tiny")
+    before = store.manifest(runs[0].run_id)
+    monkeypatch.setenv("UGVBENCH_FAULT", "raise:0")
+    report = run_sweep(runs, tmp_path, workers=1, force=True)
+    assert [r.run_id for r, _ in report.failed] == [r.run_id for r in report.kept]
+    assert store.manifest(runs[0].run_id) == before
+    assert store.status(runs[0].run_id) == "complete"
+
+
+def test_a_diverging_run_is_stored_as_failed_not_complete(tmp_path):
+    from .conftest import SPEC
+
+    text = SPEC.replace("update_every = 5", "update_every = 5\ncritic_lr = 1e30\ngrad_clip = 1e30")
+    spec = tmp_path / "diverge.toml"
+    spec.write_text(text)
+    runs = _runs(spec, algorithms=["maddpg"], seeds=1)
+    report = run_sweep(runs, tmp_path / "results", workers=1)
+    assert len(report.failed) == 1 and not report.completed
+    m = ExperimentStore(tmp_path / "results", "tiny").manifest(runs[0].run_id)
+    assert m["status"] == "failed" and "DivergedError: diverged at episode 8" in m["error"]
+
+
+def _full_disk_on_the_second_run(monkeypatch):
+    """Writes of the second run's weights fail as on a full disk."""
+    import builtins
+    import errno
+
+    from ugvbench.experiment import run_files
+
+    seen: list[str] = []
+
+    class Full:
+        def __init__(self, f):
+            self.f = f
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            self.f.close()
+
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    def fake_open(path, mode="r", *args, **kw):
+        f = builtins.open(path, mode, *args, **kw)  # noqa: SIM115 - handed to the caller
+        if "w" in mode and Path(path).parent.name == "policies":
+            seen.append(str(path))
+            if len(seen) > 1:
+                return Full(f)
+        return f
+
+    monkeypatch.setattr(run_files, "open", fake_open, raising=False)
+
+
+def test_a_full_disk_is_named_and_the_store_stays_consistent(tiny_spec, tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from ugvbench.cli import app
+
+    _full_disk_on_the_second_run(monkeypatch)
+    args = ["run", str(tiny_spec), "--scale", "smoke", "-a", "random", "--results", str(tmp_path)]
+    res = CliRunner().invoke(app, [*args, "--workers", "1"])
+    assert res.exit_code == 2, res.output
+    said = " ".join(res.output.split())
+    assert "error: no space left on" in said and "policies" in said and "intact" in said
+    assert "Traceback" not in res.output
+    store = ExperimentStore(tmp_path, "tiny")
+    runs = _runs(tiny_spec, algorithms=["random"])
+    assert [store.status(r.run_id) for r in runs] == ["complete", "missing"]
+    assert not [p for p in (tmp_path / "tiny").rglob(".*") if p.name != ".lock"]  # no temp files
+    monkeypatch.undo()
+    report = run_sweep(runs, tmp_path, workers=1)  # space freed: the sweep resumes
+    assert len(report.skipped) == 1 and len(report.completed) == 1
+
+
+def test_an_unwritable_results_folder_is_named_before_any_run(tiny_spec, tmp_path, monkeypatch):
+    # a read-only folder, as root (who may write anywhere) cannot make one: creating a file fails
+    from ugvbench.experiment import dispatch, run_files
+
+    def denied(*a, **kw):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(run_files.tempfile, "mkstemp", denied)
+    monkeypatch.setattr(dispatch.LocalPool, "execute", lambda *a: pytest.fail("a run started"))
+    with pytest.raises(StoreError, match=r"tiny: cannot write here \(Permission denied\)"):
+        run_sweep(_runs(tiny_spec), tmp_path, workers=1)
+    assert not (tmp_path / "tiny" / "manifests").exists()
+
+
 def test_all_ten_methods_and_the_references_run_main_comparison_at_smoke_scale(tmp_path):
     runs = plan_runs(load_spec("main-comparison"), "smoke")
     report = run_sweep(runs, tmp_path, workers=2)

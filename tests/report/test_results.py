@@ -82,13 +82,16 @@ def test_row_counts_columns_and_manifest_fields_are_checked(write_results):
     exp = root / "generalisation-2"
     table = sorted((exp / "episodes").glob("*.parquet"))[0]
     df = pd.read_parquet(table)
+    original = table.read_bytes()
     df.iloc[:-1].to_parquet(table, index=False)
-    with pytest.raises(StoreError, match="rows, its manifest records"):
+    with pytest.raises(StoreError, match=re.escape(table.name) + ": its content is not what"):
         load_results(root, ["generalisation-2"])
+    with pytest.raises(StoreError, match="rows, its manifest records"):  # without the hashes
+        load_results(root, ["generalisation-2"], verify=False)
     df.rename(columns={"return": "reward"}).to_parquet(table, index=False)
     with pytest.raises(StoreError, match="not the episodes schema"):
-        load_results(root, ["generalisation-2"])
-    df.to_parquet(table, index=False)
+        load_results(root, ["generalisation-2"], verify=False)
+    table.write_bytes(original)
     manifest = exp / "manifests" / f"{table.stem}.json"
     data = json.loads(manifest.read_text())
     del data["resolved"]

@@ -31,7 +31,7 @@ import torch
 from ugvbench.experiment.runner import RunConfig, RunResult, run
 from ugvbench.experiment.spec import PlannedRun
 
-__all__ = ["LocalPool", "Outcome", "RayPool", "run_portable"]
+__all__ = ["LOCAL_HEAD", "LocalPool", "Outcome", "RayPool", "run_portable"]
 
 
 @dataclass
@@ -188,13 +188,24 @@ class LocalPool:
         return None
 
 
+#: ``ray.init``'s arguments for the local head started when no ``--ray-address`` is given: a
+#: new head (not one found on the machine), on the loopback interface, without the dashboard.
+LOCAL_HEAD: dict[str, Any] = {
+    "address": "local",
+    "_node_ip_address": "127.0.0.1",
+    "include_dashboard": False,
+}
+
+
 class RayPool:
     """The same runs as Ray tasks (one CPU each, no retries); results come back to the driver,
     which writes the store, so no shared file system is needed. Progress is per run.
 
-    ``address``: a running cluster (``HOST:PORT``, or ``auto``); None starts a local Ray. Every
-    node needs ugvbench installed. A Ray cluster runs whatever it is sent: keep it on a trusted
-    network (Ray's token authentication, on by default in recent releases, is one layer).
+    ``address``: a running cluster (``HOST:PORT``, or ``auto``); None starts a new local Ray
+    head bound to 127.0.0.1 with its dashboard off (:data:`LOCAL_HEAD`), so nothing listens on
+    the machine's network interfaces. Every node needs ugvbench installed. A Ray cluster runs
+    whatever it is sent: keep it on a trusted network (Ray's token authentication, on by
+    default in recent releases, is one layer).
     """
 
     def __init__(self, address: str | None = None) -> None:
@@ -215,7 +226,8 @@ class RayPool:
         import ray
 
         fault = os.environ.get("UGVBENCH_FAULT", "")
-        ray.init(address=self.address, logging_level="ERROR", log_to_driver=False)
+        where = {"address": self.address} if self.address else LOCAL_HEAD
+        ray.init(**where, logging_level="ERROR", log_to_driver=False)
         refs: dict[Any, PlannedRun] = {}
         try:
             task = ray.remote(num_cpus=1, max_retries=0)(run_portable)

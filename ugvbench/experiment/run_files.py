@@ -1,12 +1,19 @@
-"""Write one run's tables and weights into a folder, atomically (``ugvbench train --out DIR``).
+"""Write one run's tables and weights into a folder, atomically (``ugvbench train --out DIR``),
+and the file primitives the results store shares.
 
-Every file is written to a temporary name in the same folder and renamed into place, so a
-killed process never leaves a half-written file under a final name. Weights are a plain state
-dict of tensors, loadable with ``torch.load(path, weights_only=True)``.
+Every file is serialised in memory first, then written to a temporary name in the same folder
+and renamed into place, so a killed process never leaves a half-written file under a final
+name, and a full disk is reported as "no space left on <folder>" (not as a serialiser's
+internal error) with what was stored before intact. Renaming replaces a symbolic link at the
+final name rather than writing through it. Weights are a plain state dict of tensors, loadable
+with ``torch.load(path, weights_only=True)``.
 """
 
 from __future__ import annotations
 
+import errno
+import hashlib
+import io
 import json
 import os
 import tempfile
@@ -20,7 +27,39 @@ import torch
 from ugvbench.experiment.runner import RunResult
 from ugvbench.lockfile import lock_provenance
 
-__all__ = ["RUN_FILES", "atomic_write", "load_policy", "write_run_dir"]
+__all__ = [
+    "RUN_FILES",
+    "StoreError",
+    "WriteError",
+    "atomic_write",
+    "atomic_write_bytes",
+    "check_writable",
+    "load_policy",
+    "parquet_bytes",
+    "policy_bytes",
+    "write_run_dir",
+]
+
+
+class StoreError(RuntimeError):
+    """A results folder that cannot be used as it is; the message names the file."""
+
+
+class WriteError(StoreError):
+    """A file that could not be written (no space left, no permission, a read-only folder);
+    the message names the folder and what to do."""
+
+
+def _write_error(err: OSError, path: Path) -> WriteError:
+    if err.errno in (errno.ENOSPC, errno.EDQUOT):
+        return WriteError(
+            f"no space left on {path.parent} (writing {path.name}); free some space and run "
+            "again: what was stored before is intact"
+        )
+    return WriteError(
+        f"cannot write {path} ({err.strerror or err}); make the folder writable or choose another"
+    )
+
 
 #: The files a complete run folder holds.
 RUN_FILES = (
@@ -40,25 +79,72 @@ def _file_mode() -> int:
 
 
 _FILE_MODE = _file_mode()
+#: The tables of a run, in the order they are written.
+TABLE_NAMES = ("episodes", "updates", "evals", "trajectories")
 
 
 def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
-    """Call ``write(tmp)`` on a temporary file next to ``path``, then rename it to ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    """Call ``write(tmp)`` on a temporary file next to ``path``, then rename it to ``path``;
+    an OS error (no space, no permission) is a :class:`WriteError` naming the folder."""
+    tmp: str | None = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.close(fd)
         write(Path(tmp))
         os.chmod(tmp, _FILE_MODE)  # mkstemp makes 0600; results are meant to be shared
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    except OSError as err:
+        raise _write_error(err, path) from None
+    finally:
+        if tmp is not None and os.path.lexists(tmp):
+            Path(tmp).unlink()
     return path
 
 
-def _parquet(df: pd.DataFrame) -> Callable[[Path], None]:
-    return lambda p: df.to_parquet(p, index=False)
+def atomic_write_bytes(path: Path, data: bytes) -> str:
+    """Write ``data`` to ``path`` atomically (:func:`atomic_write`); returns its sha256."""
+
+    def write(p: Path) -> None:
+        with open(p, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())  # on disk before the manifest that vouches for it
+
+    atomic_write(path, write)
+    return hashlib.sha256(data).hexdigest()
+
+
+def check_writable(folder: Path) -> None:
+    """Make ``folder`` if needed and check that a file can be created there, before any work
+    starts; a :class:`WriteError` naming the folder otherwise."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise WriteError(f"{folder}: not a folder; give a folder to write into")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".ugvbench-write-check.", dir=folder)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as err:
+        raise WriteError(
+            f"{folder}: cannot write here ({err.strerror or err}); make it writable or choose "
+            "another folder (nothing was run)"
+        ) from None
+
+
+def parquet_bytes(df: pd.DataFrame) -> bytes:
+    """``df`` as a Parquet file's bytes."""
+    buf = io.BytesIO()
+    df.to_parquet(buf, index=False)
+    return buf.getvalue()
+
+
+def policy_bytes(policy: dict[str, torch.Tensor]) -> bytes:
+    """Weights as ``torch.save``'s bytes."""
+    buf = io.BytesIO()
+    torch.save(policy, buf)
+    return buf.getvalue()
 
 
 def write_run_dir(result: RunResult, out: Path, extra: dict[str, Any] | None = None) -> list[Path]:
@@ -75,14 +161,14 @@ def write_run_dir(result: RunResult, out: Path, extra: dict[str, Any] | None = N
         **(extra or {}),
     }
     text = json.dumps(meta, indent=2, sort_keys=True, default=str)
-    return [
-        atomic_write(out / "episodes.parquet", _parquet(result.episodes)),
-        atomic_write(out / "updates.parquet", _parquet(result.updates)),
-        atomic_write(out / "evals.parquet", _parquet(result.evals)),
-        atomic_write(out / "trajectories.parquet", _parquet(result.trajectories)),
-        atomic_write(out / "policy.pt", lambda p: torch.save(result.policy, p)),
-        atomic_write(out / "run.json", lambda p: p.write_text(text)),
-    ]
+    files = {f"{t}.parquet": parquet_bytes(getattr(result, t)) for t in TABLE_NAMES}
+    files["policy.pt"] = policy_bytes(result.policy)
+    files["run.json"] = text.encode()
+    paths = []
+    for name, data in files.items():
+        atomic_write_bytes(out / name, data)
+        paths.append(out / name)
+    return paths
 
 
 def load_policy(path: Path) -> dict[str, torch.Tensor]:

@@ -9,26 +9,45 @@ Layout::
         evals/<run_id>.parquet          | algorithm, seed, run_id
         trajectories/<run_id>.parquet  /  (final-evaluation paths, Fig. 8)
         policies/<run_id>.pt           final weights (torch.load(..., weights_only=True))
-        manifests/<run_id>.json        resolved spec, scale, versions, host, times, status
+        manifests/<run_id>.json        resolved spec, scale, versions, host, times, status,
+                                       and the sha256 and size of each file above
         .lock                          held by the sweep that writes here
 
 so that ``pandas.read_parquet("results/<experiment>/episodes")`` loads every run. Every file
 is written to a hidden temporary name and renamed (readers skip names starting with "."), and
 the manifest is written last: a run is complete only when its manifest says so and the files it
-lists are there with the row counts it records. Each table has one fixed set of columns (the
-union of what the learners report), so files of different methods read as one table.
+lists are there with the content hashes it records. Each table has one fixed set of columns
+(the union of what the learners report), so files of different methods read as one table.
+
+What is verified, and when (docs: the README's "The results store"):
+
+- ``status`` and ``run`` (resume) hash every file of each run against its manifest; a run
+  whose file changed is "changed" and is rerun, and the sweep says so;
+- ``report`` hashes every table it reads (``--no-verify`` skips this) and checks that the
+  manifest's experiment, variant, method, seed and run id agree with the folder, the file
+  name, the run config and the tables' own columns; any mismatch is an error naming the file.
+
+Names become paths only once validated (experiment names and run ids are slugs); the store's
+folders and files are never symbolic links (the lock is opened with ``O_NOFOLLOW``, files are
+read with it), so a link planted in a results folder cannot redirect a write or a read.
 """
 
 from __future__ import annotations
 
+import errno
 import fcntl
+import hashlib
+import io
 import json
 import os
 import platform
+import re
 import socket
+import stat
 import subprocess
 from collections.abc import Collection, Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -36,15 +55,21 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pyarrow as pa
-import pyarrow.parquet as pq
 import torch
 
 from ugvbench import __version__
 from ugvbench.algos import registry
 from ugvbench.env.metrics import EPISODE_METRICS
-from ugvbench.experiment.run_files import atomic_write
+from ugvbench.experiment.run_files import (
+    StoreError,
+    WriteError,
+    atomic_write,
+    atomic_write_bytes,
+    parquet_bytes,
+    policy_bytes,
+)
 from ugvbench.experiment.runner import RunResult
-from ugvbench.experiment.spec import PlannedRun
+from ugvbench.experiment.spec import PlannedRun, valid_name
 from ugvbench.lockfile import lock_provenance
 
 __all__ = [
@@ -52,13 +77,16 @@ __all__ = [
     "TABLES",
     "ExperimentStore",
     "LockedError",
+    "RunState",
     "StoreError",
+    "WriteError",
 ]
 
 #: Bump when the layout or the fixed columns change; a folder of another schema is refused.
 #: 2: the trajectories table; the scale in manifests. 3: the learners' columns come from the
 #: registry, sorted by name (MQMIX's epsilon and utility added); ``return_per_agent``.
-SCHEMA_VERSION = 3
+#: 4: every file's sha256 and size in the manifest (``files``).
+SCHEMA_VERSION = 4
 
 LABELS = ["experiment", "scenario", "algorithm", "seed", "run_id"]
 #: The updates table's columns that no learner declares.
@@ -107,10 +135,6 @@ TABLES: dict[str, list[str]] = {
 }
 #: Columns a stored file may lack (a learner added after it was written declares them).
 LEARNER_COLUMNS = frozenset(HYPERPARAMETERS) | frozenset(RECORD_EXTRAS)
-
-
-class StoreError(RuntimeError):
-    """A results folder that cannot be used as it is; the message names the file."""
 
 
 class LockedError(StoreError):
@@ -172,28 +196,89 @@ def conform(df: pd.DataFrame, table: str, labels: dict[str, Any]) -> pd.DataFram
     return out[columns].astype({c: _dtype(c) for c in columns})
 
 
+#: A run id as a path component: what :func:`~ugvbench.experiment.spec.run_id` makes (16 hex
+#: digits) or any other slug.
+RUN_ID = re.compile(r"^[a-z0-9][a-z0-9-]{0,127}$")
+#: The store's kinds of file: the tables, the weights, the manifests.
+KINDS = (*TABLES, "policies", "manifests")
+
+
+@dataclass(frozen=True)
+class RunState:
+    """A stored run's state: ``complete``, ``failed``, ``partial`` (a file missing or of
+    another size, an unreadable manifest), ``changed`` (a file whose content hash is not its
+    manifest's) or ``missing``; ``reason`` says why where it is not complete."""
+
+    status: str
+    reason: str = ""
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def read_regular(path: Path) -> bytes:
+    """A file's bytes, refusing a symbolic link or anything but a regular file
+    (:class:`StoreError`); a missing file raises FileNotFoundError."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+    except OSError as err:
+        if err.errno == errno.ELOOP:
+            raise StoreError(
+                f"{path}: a symbolic link; a results folder holds only regular files (remove it)"
+            ) from None
+        raise
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise StoreError(f"{path}: not a regular file; remove it from the results folder")
+        with os.fdopen(fd, "rb", closefd=False) as f:
+            return f.read()
+    finally:
+        os.close(fd)
+
+
 class ExperimentStore:
     """One experiment's results folder."""
 
     def __init__(self, root: Path, experiment: str) -> None:
+        if not valid_name(experiment):
+            raise StoreError(
+                f"{experiment!r}: not an experiment name (lower-case letters, digits and "
+                "hyphens); results paths are built only from such names"
+            )
         self.root = Path(root)
         self.dir = self.root / experiment
         self.experiment = experiment
+        #: What :meth:`manifests` passed over, and why (file -> reason).
+        self.skipped: dict[Path, str] = {}
+
+    def _check_folder(self) -> None:
+        """``--results`` must be a folder, and the experiment's folders real ones."""
+        if self.root.exists() and not self.root.is_dir():
+            raise StoreError(f"{self.root}: not a folder; --results names a folder")
+        for d in (self.dir, *(self.dir / k for k in KINDS)):
+            if d.is_symlink() or (d.exists() and not d.is_dir()):
+                raise StoreError(
+                    f"{d}: not a folder of the store (a symbolic link or a file); move it away"
+                )
 
     # --- schema and lock -------------------------------------------------------------------
     def check_schema(self, create: bool = False) -> None:
         """Refuse a folder written with another schema; with ``create``, start a new one."""
+        self._check_folder()
         marker = self.dir / "store.json"
-        if marker.exists():
+        if marker.exists() or marker.is_symlink():
             try:
-                data = json.loads(marker.read_text())
-            except (OSError, json.JSONDecodeError) as err:
+                data = json.loads(read_regular(marker))
+            except (OSError, ValueError) as err:
                 raise StoreError(f"{marker}: unreadable store marker ({err})") from None
-            if data.get("schema") != SCHEMA_VERSION:
+            schema = data.get("schema") if isinstance(data, dict) else None
+            if schema != SCHEMA_VERSION:
+                version = data.get("ugvbench") if isinstance(data, dict) else None
                 raise StoreError(
-                    f"{marker}: results of store schema {data.get('schema')} (ugvbench "
-                    f"{data.get('ugvbench')}), this is schema {SCHEMA_VERSION}; use another "
-                    "--results folder or move this one away (nothing was changed)"
+                    f"{marker}: results of store schema {schema} (ugvbench {version}), this is "
+                    f"schema {SCHEMA_VERSION}; use another --results folder or move this one "
+                    "away (nothing was changed)"
                 )
         elif create:
             text = json.dumps({"schema": SCHEMA_VERSION, "ugvbench": __version__})
@@ -201,11 +286,27 @@ class ExperimentStore:
 
     @contextmanager
     def lock(self) -> Iterator[None]:
-        """Hold the folder's lock, or raise :class:`LockedError` at once."""
-        self.dir.mkdir(parents=True, exist_ok=True)
+        """Hold the folder's lock, or raise :class:`LockedError` at once. The lock file is
+        opened without following a symbolic link and must be a regular file."""
+        self._check_folder()
         path = self.dir / ".lock"
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
+            self.dir.mkdir(parents=True, exist_ok=True)
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        except OSError as err:
+            if err.errno == errno.ELOOP:
+                raise StoreError(
+                    f"{path}: a symbolic link; the lock must be a regular file (remove the link)"
+                ) from None
+            if err.errno == errno.EISDIR:
+                raise StoreError(f"{path}: not a regular file; remove it") from None
+            raise WriteError(
+                f"{self.dir}: cannot write here ({err.strerror or err}); make it writable or "
+                "choose another --results folder (nothing was run)"
+            ) from None
+        try:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                raise StoreError(f"{path}: not a regular file; remove it")
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -221,35 +322,70 @@ class ExperimentStore:
 
     # --- runs ------------------------------------------------------------------------------
     def path(self, kind: str, run_id: str) -> Path:
-        """Where a run's table, policy or manifest lives."""
+        """Where a run's table, policy or manifest lives (``run_id`` must be a slug)."""
+        if kind not in KINDS:
+            raise ValueError(f"kind: {kind!r} is none of {KINDS}")
+        if not isinstance(run_id, str) or not RUN_ID.match(run_id):
+            raise StoreError(f"{run_id!r}: not a run id (a slug); refusing to build a path from it")
         suffix = {"policies": ".pt", "manifests": ".json"}.get(kind, ".parquet")
         return self.dir / kind / f"{run_id}{suffix}"
 
-    def manifest(self, run_id: str) -> dict[str, Any] | None:
-        """A run's manifest, or None if absent or unreadable."""
-        p = self.path("manifests", run_id)
+    def _load_manifest(self, path: Path) -> tuple[dict[str, Any] | None, str]:
+        """A manifest file's object, or None and why it is not one of this folder's."""
         try:
-            return json.loads(p.read_text())
-        except (OSError, json.JSONDecodeError):
-            return None
+            m = json.loads(read_regular(path))
+        except FileNotFoundError:
+            return None, "missing"
+        except (OSError, ValueError, StoreError) as err:
+            return None, f"unreadable manifest ({err})"
+        if not isinstance(m, dict):
+            return None, f"not a run manifest (a JSON {type(m).__name__}, not an object)"
+        if m.get("run_id") != path.stem:
+            return None, f"its run_id {m.get('run_id')!r} is not its file name's {path.stem!r}"
+        if m.get("experiment") != self.experiment:
+            return None, (
+                f"a run of experiment {m.get('experiment')!r}, not of this folder's "
+                f"{self.experiment!r}"
+            )
+        return m, ""
 
-    def status(self, run_id: str) -> str:
-        """``complete``, ``failed``, ``partial`` (files missing or inconsistent) or ``missing``."""
-        m = self.manifest(run_id)
+    def manifest(self, run_id: str) -> dict[str, Any] | None:
+        """A run's manifest, or None if absent, unreadable or not this folder's."""
+        return self._load_manifest(self.path("manifests", run_id))[0]
+
+    def check(self, run_id: str, verify: bool = True) -> RunState:
+        """The stored state of a run; with ``verify``, every file is hashed against its
+        manifest (otherwise only its size is compared)."""
+        m, why = self._load_manifest(self.path("manifests", run_id))
         if m is None:
-            return "missing"
+            return RunState("missing") if why == "missing" else RunState("partial", why)
+        why = _manifest_problem(m)
+        if why:
+            return RunState("partial", why)
         if m.get("status") == "failed":
-            return "failed"
+            return RunState("failed", str(m.get("error") or ""))
         if m.get("status") != "complete":
-            return "partial"
-        for table, rows in m.get("rows", {}).items():
-            p = self.path(table, run_id)
+            return RunState("partial", f"manifest status {m.get('status')!r}")
+        files = m.get("files")
+        if not isinstance(files, dict) or set(files) != set(KINDS[:-1]):
+            return RunState("partial", "the manifest lists no content hashes")
+        for kind, entry in files.items():
+            p = self.path(kind, run_id)
             try:
-                if pq.read_metadata(p).num_rows != rows:
-                    return "partial"
-            except (OSError, pa.ArrowInvalid):
-                return "partial"
-        return "complete" if self.path("policies", run_id).exists() else "partial"
+                if not verify:
+                    if p.is_symlink() or p.stat().st_size != entry.get("bytes"):
+                        return RunState("partial", f"{p}: missing or of another size")
+                    continue
+                data = read_regular(p)
+            except (OSError, StoreError) as err:
+                return RunState("partial", f"{p}: {err}")
+            if _sha256(data) != entry.get("sha256"):
+                return RunState("changed", f"{p}: its content is not what the run stored")
+        return RunState("complete")
+
+    def status(self, run_id: str, verify: bool = True) -> str:
+        """``complete``, ``failed``, ``partial``, ``changed`` or ``missing`` (:meth:`check`)."""
+        return self.check(run_id, verify).status
 
     def _base_manifest(self, run: PlannedRun, started: str) -> dict[str, Any]:
         return {
@@ -272,21 +408,26 @@ class ExperimentStore:
         }
 
     def write_run(self, run: PlannedRun, result: RunResult, started: str) -> None:
-        """Store a finished run: tables, weights, then the manifest that marks it complete."""
+        """Store a finished run: tables, weights, then the manifest that marks it complete and
+        records each file's sha256 and size."""
+        self._check_folder()
         labels = run.labels()
-        rows = {}
+        rows, files = {}, {}
+        blobs = {}
         for table in TABLES:
             df = conform(getattr(result, table), table, labels)
-            atomic_write(
-                self.path(table, run.run_id), lambda p, df=df: df.to_parquet(p, index=False)
-            )
+            blobs[table] = parquet_bytes(df)
             rows[table] = len(df)
-        atomic_write(self.path("policies", run.run_id), lambda p: torch.save(result.policy, p))
+        blobs["policies"] = policy_bytes(result.policy)
+        for kind, data in blobs.items():
+            digest = atomic_write_bytes(self.path(kind, run.run_id), data)
+            files[kind] = {"sha256": digest, "bytes": len(data)}
         manifest = {
             **self._base_manifest(run, started),
             "status": "complete",
             "error": None,
             "rows": rows,
+            "files": files,
             "resolved": result.config,
             "timing": result.timing,
         }
@@ -299,36 +440,47 @@ class ExperimentStore:
 
     def _write_manifest(self, run_id: str, manifest: dict[str, Any]) -> None:
         text = json.dumps(manifest, indent=2, sort_keys=True, default=str)
-        atomic_write(self.path("manifests", run_id), lambda p: p.write_text(text))
+        atomic_write_bytes(self.path("manifests", run_id), text.encode())
 
     def manifests(self, strict: bool = False) -> list[dict[str, Any]]:
-        """Every readable manifest of the folder; with ``strict``, an unreadable one, or one
-        without the fields of its status, is a :class:`StoreError` naming the file (the sweep
-        instead reruns such a run)."""
+        """Every manifest of this folder's runs. One that is unreadable, not a JSON object, of
+        another experiment or run id than its folder and file name say, or without the fields
+        of its status is passed over and listed in :attr:`skipped` with the reason; with
+        ``strict`` (the report) it is a :class:`StoreError` naming the file."""
         out = []
+        self.skipped = {}
+        self._check_folder()
         for p in sorted((self.dir / "manifests").glob("*.json")):
-            try:
-                m = json.loads(p.read_text())
-            except (OSError, json.JSONDecodeError) as err:
+            if p.name.startswith(".") or not RUN_ID.match(p.stem):
+                self.skipped[p] = "not a run manifest's name"
+                continue
+            m, why = self._load_manifest(p)
+            if m is not None:
+                why = _manifest_problem(m)
+            if why:
                 if strict:
                     raise StoreError(
-                        f"{p}: unreadable run manifest ({err}); delete it and rerun "
-                        "`ugvbench run` to redo that run"
-                    ) from None
+                        f"{p}: {why}; this is not a run of this folder as ugvbench wrote it "
+                        "(delete or move it, and rerun `ugvbench run` to redo that run)"
+                    )
+                self.skipped[p] = why
                 continue
-            if strict:
-                _check_manifest(p, m)
             out.append(m)
         return out
 
     def read(
-        self, table: str, strict: bool = False, run_ids: Collection[str] | None = None
+        self,
+        table: str,
+        strict: bool = False,
+        run_ids: Collection[str] | None = None,
+        verify: bool = True,
     ) -> pd.DataFrame:
         """Every complete run's rows of ``table`` (files of runs not complete are skipped),
         or only those of ``run_ids``.
 
         With ``strict`` (the report), a complete run's file that is missing, unreadable, not
-        of the table's columns or not of the row count its manifest records is a
+        of its manifest's content hash (with ``verify``), not of the table's columns, of other
+        labels than its manifest's, or not of the row count it records is a
         :class:`StoreError` naming the file.
         """
         complete = {
@@ -339,24 +491,33 @@ class ExperimentStore:
         frames = []
         for r, m in complete.items():
             path = self.path(table, r)
-            if not path.exists() and not strict:
-                continue
+            redo = f"delete its manifest {self.path('manifests', r).name} and rerun `ugvbench run`"
             try:
-                df = pd.read_parquet(path)
+                data = read_regular(path)
+                if strict and verify and _sha256(data) != m["files"][table]["sha256"]:
+                    raise StoreError(
+                        f"{path}: its content is not what the run stored (sha256 mismatch with "
+                        "its manifest): the file was changed or damaged after the run; "
+                        "`ugvbench run` reruns this run (or pass --no-verify to skip the check)"
+                    )
+                df = pd.read_parquet(io.BytesIO(data))
             except (OSError, pa.ArrowException) as err:
                 if not strict:
                     continue
                 raise StoreError(
-                    f"{path}: unreadable {table} table of a complete run ({err}); delete its "
-                    f"manifest {self.path('manifests', r).name} and rerun `ugvbench run`"
+                    f"{path}: unreadable {table} table of a complete run ({err}); {redo}"
                 ) from None
+            except StoreError:
+                if not strict:
+                    continue
+                raise
             if strict:
                 df = _check_columns(path, table, df)
+                _check_labels(path, df, m)
             if strict and len(df) != m["rows"].get(table, -1):
                 raise StoreError(
                     f"{path}: {len(df)} rows, its manifest records {m['rows'].get(table)}; "
-                    f"the file was changed after the run; delete manifest "
-                    f"{self.path('manifests', r).name} and rerun `ugvbench run`"
+                    f"the file was changed after the run; {redo}"
                 )
             frames.append(df)
         return (
@@ -391,16 +552,37 @@ def _check_columns(path: Path, table: str, df: pd.DataFrame) -> pd.DataFrame:
 
 #: Fields every manifest has, and those a complete run's manifest adds.
 MANIFEST_FIELDS = ("run_id", "status", "experiment", "scenario", "algorithm", "seed")
-COMPLETE_FIELDS = ("rows", "resolved", "run_config", "versions", "ended")
+COMPLETE_FIELDS = ("rows", "files", "resolved", "run_config", "versions", "ended")
 
 
-def _check_manifest(path: Path, m: Any) -> None:
-    if not isinstance(m, dict):
-        raise StoreError(f"{path}: a run manifest must be a JSON object; delete it and rerun")
+def _manifest_problem(m: dict[str, Any]) -> str:
+    """Why a manifest is not one this version wrote ("" if it is): a field missing, or a
+    method or seed that its run config contradicts."""
     need = MANIFEST_FIELDS + (COMPLETE_FIELDS if m.get("status") == "complete" else ())
     lacking = [k for k in need if k not in m]
     if lacking:
-        raise StoreError(
-            f"{path}: run manifest lacks {lacking}; it was not written by this version of "
-            "ugvbench (delete it and rerun `ugvbench run`)"
-        )
+        return f"the run manifest lacks {lacking} (not written by this version of ugvbench)"
+    config = m.get("run_config")
+    if isinstance(config, dict):
+        for key, field in (("algorithm", "algorithm"), ("seed", "seed")):
+            if key in config and config[key] != m[field]:
+                return (
+                    f"its {field} {m[field]!r} is not its run config's {config[key]!r} "
+                    "(the manifest was edited)"
+                )
+    if m.get("status") == "complete" and not isinstance(m.get("rows"), dict):
+        return "its rows are not a table -> count object"
+    return ""
+
+
+def _check_labels(path: Path, df: pd.DataFrame, m: dict[str, Any]) -> None:
+    """A table's label columns must hold its manifest's experiment, variant, method, seed and
+    run id, and only those."""
+    for column in LABELS:  # the manifest's fields of the same names
+        values = set(df[column].unique()) if len(df) else set()
+        if values - {m[column]}:
+            raise StoreError(
+                f"{path}: its {column} column holds {sorted(map(str, values))}, its manifest "
+                f"{m['run_id']}.json says {m[column]!r}; the file or the manifest was changed or "
+                "moved from another run (delete both and rerun `ugvbench run`)"
+            )

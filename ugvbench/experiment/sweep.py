@@ -1,9 +1,11 @@
 """``ugvbench run``: plan -> skip what is stored -> dispatch the rest -> store as they finish.
 
-Resume is the default: a run whose results are complete and valid is skipped; missing,
-failed and partial ones are (re)run; ``force`` reruns everything. The store's lock keeps two
-sweeps off one folder. Progress: a rich display of runs done / running / failed with an ETA,
-and one episode bar per running run.
+Resume is the default: a run whose results are complete and valid (every file of the content
+hash its manifest records) is skipped; missing, failed, partial and changed ones are (re)run,
+and the sweep says which and why; ``force`` reruns everything, and a forced rerun that fails
+keeps the complete result stored before. The output folder must be writable before any run
+starts, and the store's lock keeps two sweeps off one folder. Progress: a rich display of
+runs done / running / failed with an ETA, and one episode bar per running run.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -23,8 +26,9 @@ from rich.progress import (
 )
 
 from ugvbench.experiment.dispatch import LocalPool, Outcome, RayPool
+from ugvbench.experiment.run_files import check_writable
 from ugvbench.experiment.spec import PlannedRun
-from ugvbench.experiment.store import ExperimentStore
+from ugvbench.experiment.store import ExperimentStore, RunState
 
 __all__ = ["SweepReport", "classify", "run_sweep"]
 
@@ -37,10 +41,11 @@ class SweepReport:
     completed: list[PlannedRun] = field(default_factory=list)
     failed: list[tuple[PlannedRun, str]] = field(default_factory=list)
     rerun: dict[str, str] = field(default_factory=dict)  # run id -> previous status
+    kept: list[PlannedRun] = field(default_factory=list)  # failed reruns of complete runs
 
 
 def classify(runs: list[PlannedRun], store: ExperimentStore) -> dict[str, str]:
-    """Each run's stored status: complete, failed, partial or missing."""
+    """Each run's stored status: complete, failed, partial, changed or missing."""
     return {r.run_id: store.status(r.run_id) for r in runs}
 
 
@@ -72,19 +77,20 @@ def run_sweep(
         )
     store = ExperimentStore(results, runs[0].experiment)
     store.check_schema()
+    check_writable(store.dir)
     with store.lock():
         store.check_schema(create=True)
-        status = classify(runs, store)
+        states = {r.run_id: store.check(r.run_id) for r in runs}
         todo = []
         for r in runs:
-            s = status[r.run_id]
+            s = states[r.run_id].status
             if s == "complete" and not force:
                 report.skipped.append(r)
             else:
                 if s != "missing":
                     report.rerun[r.run_id] = s
                 todo.append(r)
-        _say_plan(console, report, todo)
+        _say_plan(console, report, todo, states)
         if todo:
             pool = RayPool(ray_address) if backend == "ray" else LocalPool(workers)
             _dispatch(todo, store, pool, console, report)
@@ -92,12 +98,28 @@ def run_sweep(
     return report
 
 
-def _say_plan(console: Console, report: SweepReport, todo: list[PlannedRun]) -> None:
+#: Why a run of each stored status is run again.
+_RERUN_WHY = {
+    "failed": "failed",
+    "partial": "incomplete (a file missing or of another size, or an unreadable manifest)",
+    "changed": "changed since they were stored (a file's content hash is not its manifest's)",
+    "complete": "complete (--force)",
+}
+
+
+def _say_plan(
+    console: Console, report: SweepReport, todo: list[PlannedRun], states: dict[str, RunState]
+) -> None:
     if report.skipped:
         console.print(f"skipping {len(report.skipped)} run(s) already complete")
-    if report.rerun:
-        kinds = ", ".join(sorted(set(report.rerun.values())))
-        console.print(f"rerunning {len(report.rerun)} run(s) that were {kinds}")
+    for kind, why in _RERUN_WHY.items():
+        ids = [r for r, s in report.rerun.items() if s == kind]
+        if ids:
+            first = states[ids[0]].reason if kind in ("partial", "changed") else ""
+            console.print(
+                f"rerunning {len(ids)} run(s) that were {why}"
+                + (f", e.g. {escape(first)}" if first else "")
+            )
     console.print(f"running {len(todo)} run(s)")
 
 
@@ -140,10 +162,15 @@ def _dispatch(
                 store.write_run(o.run, o.result, o.started)  # type: ignore[arg-type]
                 report.completed.append(o.run)
             else:
-                store.write_failure(o.run, o.error or "unknown error", o.started)
                 report.failed.append((o.run, o.error or ""))
                 counts["failed"] += 1
-                console.print(f"[red]failed[/]: {_label(o.run)}: {_last_line(o.error)}")
+                line = f"[red]failed[/]: {escape(_label(o.run))}: {escape(_last_line(o.error))}"
+                if store.status(o.run.run_id) == "complete":  # a forced rerun: keep the result
+                    report.kept.append(o.run)
+                    line += "; the complete result stored before is kept"
+                else:
+                    store.write_failure(o.run, o.error or "unknown error", o.started)
+                console.print(line)
             bar.remove_task(tasks.pop(o.run.run_id))
             bar.advance(overall)
             refresh()

@@ -17,13 +17,18 @@ from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ugvbench.experiment.run_files import atomic_write
+from ugvbench.experiment.run_files import atomic_write, check_writable
 from ugvbench.experiment.spec import experiment_names
 from ugvbench.report.claims import VERDICT_RULE, ClaimResult, check_claims
 from ugvbench.report.document import Bullets, Document, Heading, Image, Paragraph, Table
 from ugvbench.report.figures import FIGURES, MissingData
 from ugvbench.report.radio_figures import FIG_RADIO_MAP, FIG_SITE_LAYOUT, write_radio_figures
-from ugvbench.report.results import ExperimentResults, Results, load_results
+from ugvbench.report.results import (
+    ExperimentResults,
+    Results,
+    check_results_root,
+    load_results,
+)
 from ugvbench.report.scores import final_scores, intervals
 from ugvbench.report.stats import Interval
 from ugvbench.report.style import check_formats, method_label, save_figure
@@ -297,20 +302,26 @@ def make_report(
     formats: Sequence[str] = ("png", "pdf"),
     on_figure: Callable[[str], None] | None = None,
     jobs: int | None = None,
+    verify: bool = True,
 ) -> ReportOutput:
     """Write every figure, ``report.md`` and ``report.html`` into ``out``.
 
     ``experiments``: by default every spec in ``experiments/``; ``scale``: by default the
     largest scale stored per experiment; ``on_figure(stem)`` is called as each figure is
-    done; ``jobs``: processes drawing figures (default: up to 2, the cores there are).
+    done; ``jobs``: processes drawing figures (default: up to 2, the cores there are);
+    ``verify``: hash every table read against its manifest (``--no-verify`` skips it). The
+    output folder must be writable before anything is read.
     """
     if jobs is not None and jobs < 1:
         raise ValueError(f"jobs: must be at least 1, got {jobs}")
     fmts = check_formats(formats)
     if "png" not in fmts:
         fmts = ("png", *fmts)  # the documents show PNGs
-    results = load_results(Path(results_dir), _report_experiments(experiments), scale)
     out = Path(out)
+    check_results_root(Path(results_dir))
+    check_writable(out)
+    names = _report_experiments(experiments)
+    results = load_results(Path(results_dir), names, scale, verify=verify)
     report = ReportOutput(out=out, missing=results.missing())
 
     doc = Document()

@@ -3,7 +3,9 @@ self-contained HTML page (``report.html``, images embedded as data URIs).
 
 The report is built once as a list of blocks (:class:`Heading`, :class:`Paragraph`,
 :class:`Bullets`, :class:`Table`, :class:`Image`), so the two renderings always say the same.
-Text is plain: each renderer escapes what its format needs.
+Text is plain: each renderer escapes what its format needs (HTML's ``<``, ``>`` and ``&`` in
+both, since Markdown passes raw HTML through: a spec's description or a variant's name must
+never become markup in ``report.md``).
 """
 
 from __future__ import annotations
@@ -61,8 +63,13 @@ class Image:
 Block = Heading | Paragraph | Bullets | Table | Image
 
 
+def _md(text: str) -> str:
+    """Plain text for Markdown: raw HTML escaped (``&lt;script&gt;`` shows as typed)."""
+    return html.escape(str(text), quote=False)
+
+
 def _md_cell(text: str) -> str:
-    return str(text).replace("|", "\\|").replace("\n", " ")
+    return _md(text).replace("|", "\\|").replace("\n", " ")
 
 
 @dataclass
@@ -81,11 +88,11 @@ class Document:
         out: list[str] = []
         for b in self.blocks:
             if isinstance(b, Heading):
-                out.append(f"{'#' * b.level} {b.text}")
+                out.append(f"{'#' * b.level} {_md(b.text)}")
             elif isinstance(b, Paragraph):
-                out.append(b.text)
+                out.append(_md(b.text))
             elif isinstance(b, Bullets):
-                out.append("\n".join(f"- {item}" for item in b.items))
+                out.append("\n".join(f"- {_md(item)}" for item in b.items))
             elif isinstance(b, Table):
                 lines = [
                     "| " + " | ".join(_md_cell(h) for h in b.header) + " |",
@@ -95,8 +102,8 @@ class Document:
                 out.append("\n".join(lines))
             elif isinstance(b, Image):
                 links = " · ".join(f"[{Path(o).suffix.lstrip('.').upper()}]({o})" for o in b.others)
-                caption = f"*{b.caption}*" + (f" {links}" if links else "")
-                out.append(f"![{b.title}]({b.png})\n\n{caption}")
+                caption = f"*{_md(b.caption)}*" + (f" {links}" if links else "")
+                out.append(f"![{_md(b.title)}]({b.png})\n\n{caption}")
         return "\n\n".join(out) + "\n"
 
     # --- HTML ----------------------------------------------------------------------------------

@@ -26,9 +26,9 @@ from ugvbench.experiment.spec import (
     experiment_names,
     load_spec,
 )
-from ugvbench.experiment.store import TABLES, ExperimentStore
+from ugvbench.experiment.store import TABLES, ExperimentStore, StoreError
 
-__all__ = ["ExperimentResults", "Results", "load_results", "trains"]
+__all__ = ["ExperimentResults", "Results", "check_results_root", "load_results", "trains"]
 
 
 def trains(method: str) -> bool:
@@ -209,8 +209,11 @@ def _empty() -> dict[str, pd.DataFrame]:
     return {t: pd.DataFrame(columns=cols) for t, cols in TABLES.items()}
 
 
-def load_experiment(root: Path, name: str, scale: str | None = None) -> ExperimentResults:
-    """One experiment's complete runs at ``scale`` (by default the largest scale stored)."""
+def load_experiment(
+    root: Path, name: str, scale: str | None = None, verify: bool = True
+) -> ExperimentResults:
+    """One experiment's complete runs at ``scale`` (by default the largest scale stored);
+    ``verify``: hash each table against its manifest."""
     spec = _expected(name)
     store = ExperimentStore(root, name)
     if spec is None and not store.dir.is_dir():
@@ -231,7 +234,7 @@ def load_experiment(root: Path, name: str, scale: str | None = None) -> Experime
     chosen = scale or next((s for s in _BY_SIZE if s in counts), None)
     keep, superseded = _one_per_seed([m for m in complete if m.get("scale") == chosen])
     ids = {m["run_id"] for m in keep}
-    tables = {t: store.read(t, strict=True, run_ids=ids) for t in TABLES}
+    tables = {t: store.read(t, strict=True, run_ids=ids, verify=verify) for t in TABLES}
     failed = [m for m in manifests if m.get("status") == "failed" and m.get("scale") == chosen]
     if not variants:  # no spec: expect what is stored
         variants = sorted({m["scenario"] for m in keep})
@@ -250,9 +253,35 @@ def load_experiment(root: Path, name: str, scale: str | None = None) -> Experime
     )
 
 
-def load_results(root: Path, names: Sequence[str], scale: str | None = None) -> Results:
-    """The results of experiments ``names`` under ``root`` (see :func:`load_experiment`)."""
+def load_results(
+    root: Path, names: Sequence[str], scale: str | None = None, verify: bool = True
+) -> Results:
+    """The results of experiments ``names`` under ``root`` (see :func:`load_experiment`);
+    an experiment without a folder there is empty (:meth:`Results.get` gives None)."""
     if scale is not None and scale not in SCALES:
         raise SpecError(f"--scale: unknown scale {scale!r}; choose one of {list(SCALES)}")
     root = Path(root)
-    return Results(root, {n: load_experiment(root, n, scale) for n in names})
+    return Results(root, {n: load_experiment(root, n, scale, verify) for n in names})
+
+
+def check_results_root(root: Path) -> None:
+    """A :class:`StoreError` unless ``root`` is a folder holding at least one experiment's
+    results (``<experiment>/store.json``): the report of a folder that does not exist, is a
+    file, or holds no experiment folder (e.g. a ``train --out`` folder) is an error, not an
+    empty report."""
+    if not root.exists():
+        raise StoreError(
+            f"{root}: no such results folder; `ugvbench run EXPERIMENT --results {root}` "
+            "makes one, or give --results the folder that holds them"
+        )
+    if not root.is_dir():
+        raise StoreError(f"{root}: not a folder; --results names the folder of the results")
+    if not any((d / "store.json").is_file() for d in root.iterdir() if d.is_dir()):
+        hint = (
+            "; it holds one run of `ugvbench train --out`, whose files are read directly"
+            if (root / "run.json").exists()
+            else ""
+        )
+        raise StoreError(
+            f"{root}: holds no results of `ugvbench run` (no <experiment>/store.json){hint}"
+        )
