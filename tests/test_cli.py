@@ -188,3 +188,39 @@ def test_ray_missing_is_named_with_its_extra(tmp_path, monkeypatch):
     args = ["run", str(spec), "--scale", "smoke", "--backend", "ray", "--results", str(tmp_path)]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 2 and "pip install 'ugvbench[ray]'" in _said(res)
+
+
+def test_run_says_what_it_ignores_and_plan_bounds_the_seeds(tmp_path):
+    from tests.experiment.conftest import SPEC
+
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(SPEC)
+    results = tmp_path / "results"
+    (results / "tiny" / "manifests").mkdir(parents=True)
+    (results / "tiny" / "manifests" / "stray.json").write_text('{"run_id": "other"}')
+    args = ["run", str(spec), "--scale", "smoke", "-a", "random", "--seeds", "1"]
+    res = CliRunner().invoke(app, [*args, "--results", str(results)])
+    said = _said(res)
+    assert res.exit_code == 0, res.output
+    assert "ignoring 1 file(s) that are not runs of this folder" in said and "stray.json" in said
+    res = CliRunner().invoke(app, ["plan", str(spec), "--seeds", "1000000000"])
+    assert res.exit_code == 2 and "--seeds: must lie in [1, 1,000]" in _said(res)
+
+
+def test_report_checks_that_its_output_is_writable_before_reading(tmp_path, monkeypatch):
+    from ugvbench.experiment import run_files
+    from ugvbench.experiment.store import ExperimentStore
+
+    ExperimentStore(tmp_path, "main-comparison").check_schema(create=True)
+
+    def denied(*a, **kw):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(run_files.tempfile, "mkstemp", denied)
+    monkeypatch.setattr(
+        "ugvbench.report.build.load_results", lambda *a, **k: pytest.fail("results were read")
+    )
+    res = CliRunner().invoke(
+        app, ["report", "--results", str(tmp_path), "--out", str(tmp_path / "o")]
+    )
+    assert res.exit_code == 2 and "o: cannot write here (Permission denied)" in _said(res)

@@ -1,5 +1,5 @@
 """Strict config values: each field's declared type without coercion, finite numbers only, and
-sanity bounds on sizes, with errors that name the field.
+sanity bounds, with errors that name the field.
 
 Specs (TOML) and the command line (``--set`` / ``--env``, read as JSON) hand values over as
 data. Python dataclasses would take ``"8"``, ``true`` or ``16.5`` for an integer field and
@@ -7,9 +7,10 @@ data. Python dataclasses would take ``"8"``, ``true`` or ``16.5`` for an integer
 returns marked complete. :func:`check_dataclass_values` validates such values against the
 dataclass's type hints with pydantic in strict mode (an integer is accepted where a float is
 declared; a list where a tuple is, since neither TOML nor JSON has tuples), refuses non-finite
-numbers and bounds the fields that size memory (:data:`SIZE_LIMITS`) and every other integer
-(:data:`INT_LIMIT`). The algorithm registry applies it to every method's config; the
-environment's pydantic config is strict by itself (:mod:`ugvbench.env.config`).
+numbers, and bounds the fields that size memory (:data:`SIZE_LIMITS`), every other integer
+(:data:`INT_LIMIT`), rates (:data:`RATE_LIMIT`) and every other float (:data:`FLOAT_LIMIT`).
+The algorithm registry applies it to every method's config; the environment's pydantic config
+is strict by itself (:mod:`ugvbench.env.config`).
 """
 
 from __future__ import annotations
@@ -23,7 +24,15 @@ from typing import Any
 
 from pydantic import ConfigDict, TypeAdapter, ValidationError
 
-__all__ = ["INT_LIMIT", "SIZE_LIMITS", "FieldError", "check_dataclass_values", "check_finite"]
+__all__ = [
+    "FLOAT_LIMIT",
+    "INT_LIMIT",
+    "RATE_LIMIT",
+    "SIZE_LIMITS",
+    "FieldError",
+    "check_dataclass_values",
+    "check_finite",
+]
 
 #: Upper bounds of the fields that size arrays or networks: far above any published setting
 #: (the paper: batch 512, buffer 1e6, 2 x 64 units), low enough that a typo (``1e20``,
@@ -43,6 +52,16 @@ SIZE_LIMITS: dict[str, int] = {
 }
 #: The bound of every other integer field (steps, cadences, counts).
 INT_LIMIT = 1_000_000_000
+#: Rates and mixing coefficients: a learning rate above 1 (``1e3`` for ``1e-3``) or a Polyak
+#: ``tau`` above 1 is a typo.
+RATE_LIMIT = 1.0
+#: The bound of every other float field's magnitude.
+FLOAT_LIMIT = 1e9
+
+
+def _float_limit(name: str) -> float:
+    return RATE_LIMIT if name == "tau" or name == "lr" or name.endswith("_lr") else FLOAT_LIMIT
+
 
 _STRICT = ConfigDict(strict=True, allow_inf_nan=False)
 
@@ -99,8 +118,19 @@ def check_dataclass_values(cls: type, values: Mapping[str, Any], owner: str) -> 
             limit = SIZE_LIMITS.get(name, INT_LIMIT)
             if abs(checked) > limit:
                 raise FieldError(name, f"must be at most {limit:,} in size, got {checked:,}")
+        for x in _floats(checked):
+            if abs(x) > _float_limit(name):
+                raise FieldError(name, f"must be at most {_float_limit(name):g} in size, got {x:g}")
         out[name] = checked
     return out
+
+
+def _floats(value: Any) -> list[float]:
+    if isinstance(value, float):
+        return [value]
+    if isinstance(value, tuple):
+        return [x for v in value for x in _floats(v)]
+    return []
 
 
 def check_finite(values: Mapping[str, Any], option: str) -> None:

@@ -126,3 +126,61 @@ def test_train_command_refuses_unknown_methods_and_fields(tmp_path):
     )
     assert res.exit_code == 2 and "batchsize" in res.output
     assert not any(tmp_path.iterdir())
+
+
+TINY_ENV = {"n_ugvs": 1, "n_bs": 1, "n_targets": 1, "n_obstacles": 1}
+FAST = {"batch_size": 16, "learning_starts": 50, "update_every": 5}
+
+
+def test_a_run_whose_actions_turn_non_finite_fails_as_diverged(monkeypatch):
+    from ugvbench.algos.maddpg import MADDPG
+    from ugvbench.experiment.runner import DivergedError
+
+    act = MADDPG.act
+    calls = {"n": 0}
+
+    def nan_after_a_while(self, obs, explore):
+        calls["n"] += 1
+        out = act(self, obs, explore)
+        return out * np.nan if calls["n"] > 25 * 3 else out  # from the fourth batch on
+
+    monkeypatch.setattr(MADDPG, "act", nan_after_a_while)
+    no_updates = {**FAST, "learning_starts": 10**6}  # the return, not a loss, tells
+    cfg = RunConfig(
+        episodes=64,
+        num_envs=8,
+        eval_every=64,
+        eval_episodes=2,
+        env_overrides=TINY_ENV,
+        algo_overrides=no_updates,
+    )
+    # calls: 25 for the first evaluation, then 25 per batch of 8 episodes: the third batch
+    with pytest.raises(DivergedError, match=r"^diverged at episode 17: the return is nan"):
+        run(cfg)
+
+
+def test_a_run_whose_critic_loss_turns_non_finite_fails_as_diverged(monkeypatch):
+    from ugvbench.algos.base import Learner
+    from ugvbench.experiment.runner import DivergedError
+
+    records = Learner.records
+
+    def nan_loss(self, values):
+        out = records(self, values)
+        return [{**r, "critic_loss": float("nan")} if self.updates >= 3 else r for r in out]
+
+    monkeypatch.setattr(Learner, "records", nan_loss)
+    cfg = RunConfig(
+        episodes=64, num_envs=8, eval_episodes=2, env_overrides=TINY_ENV, algo_overrides=FAST
+    )
+    with pytest.raises(DivergedError, match=r"critic_loss of agent 0 is nan at gradient step 3"):
+        run(cfg)
+
+
+def test_a_loss_a_step_did_not_compute_is_no_divergence():
+    """MATD3's delayed actor records NaN for the steps without an actor update."""
+    cfg = RunConfig(
+        algorithm="matd3", episodes=32, num_envs=8, eval_episodes=2, env_overrides=TINY_ENV
+    )
+    result = run(RunConfig(**{**cfg.__dict__, "algo_overrides": FAST}))
+    assert result.updates["actor_loss"].isna().any() and result.updates["critic_loss"].notna().all()

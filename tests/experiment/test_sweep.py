@@ -141,19 +141,6 @@ def test_a_forced_rerun_that_fails_keeps_the_complete_result(tiny_spec, tmp_path
     assert store.status(runs[0].run_id) == "complete"
 
 
-def test_a_diverging_run_is_stored_as_failed_not_complete(tmp_path):
-    from .conftest import SPEC
-
-    text = SPEC.replace("update_every = 5", "update_every = 5\ncritic_lr = 1e30\ngrad_clip = 1e30")
-    spec = tmp_path / "diverge.toml"
-    spec.write_text(text)
-    runs = _runs(spec, algorithms=["maddpg"], seeds=1)
-    report = run_sweep(runs, tmp_path / "results", workers=1)
-    assert len(report.failed) == 1 and not report.completed
-    m = ExperimentStore(tmp_path / "results", "tiny").manifest(runs[0].run_id)
-    assert m["status"] == "failed" and "DivergedError: diverged at episode 8" in m["error"]
-
-
 def _full_disk_on_the_second_run(monkeypatch):
     """Writes of the second run's weights fail as on a full disk."""
     import builtins

@@ -36,8 +36,9 @@ def _f(default: Any, source: str, doc: str, **kw: Any) -> Any:
 class CommNavConfig(BaseModel):
     """All constants of one CommNav scenario. Units: 1 arena unit = 1 km [P 4.1]."""
 
-    # strict: no coercion ("8" for an int, "yes" for a bool); finite numbers only. Arrays from
-    # TOML or JSON are read as tuples by scenario_config.
+    # strict: no coercion ("8" for an int, "yes" for a bool); finite numbers only, within
+    # physical bounds far wider than any scenario's (an overflow is a typo, never a setting).
+    # Arrays from TOML or JSON are read as tuples by scenario_config.
     model_config = ConfigDict(
         extra="forbid", frozen=True, validate_default=True, strict=True, allow_inf_nan=False
     )
@@ -63,63 +64,89 @@ class CommNavConfig(BaseModel):
     bs_radius: float = _f(0.05, "[C]", "Mobile BS vehicle radius (km).", gt=0)
     obstacle_radius: float = _f(0.10, "[C]", "Obstacle radius (km).", gt=0)
     target_radius: float = _f(0.05, "[C]", "Target radius (km); targets do not collide.", gt=0)
-    arena_half: float = _f(1.0, "[P 4.1]", "Arena is [-a, a]^2; 2 x 2 km^2.", gt=0)
-    spawn_half: float = _f(0.9, "[P 4.1, M]", "Reset draws positions uniform in [-s, s]^2.", gt=0)
+    arena_half: float = _f(1.0, "[P 4.1]", "Arena is [-a, a]^2; 2 x 2 km^2.", gt=0, le=1_000)
+    spawn_half: float = _f(
+        0.9, "[P 4.1, M]", "Reset draws positions uniform in [-s, s]^2.", gt=0, le=1_000
+    )
     bs_start: tuple[tuple[float, float], ...] = _f(
         ((0.0, 0.0),), "[P 2.5]", "Start position of each mobile BS (one pair per BS)."
     )
 
     # --- physics (SPEC 1) --------------------------------------------------------------------
-    dt: float = _f(0.1, "[M]", "Integration time step.", gt=0)
+    dt: float = _f(0.1, "[M]", "Integration time step.", gt=0, le=10)
     damping: float = _f(0.25, "[M]", "Velocity damping per step.", ge=0, lt=1)
-    mass: float = _f(1.0, "[M]", "Mass of every vehicle.", gt=0)
-    contact_force: float = _f(100.0, "[M]", "Soft contact force scale.", ge=0)
+    mass: float = _f(1.0, "[M]", "Mass of every vehicle.", gt=0, le=1e6)
+    contact_force: float = _f(100.0, "[M]", "Soft contact force scale.", ge=0, le=1e6)
     contact_margin: float = _f(1e-3, "[M]", "Soft contact margin.", gt=0)
-    sensitivity: float = _f(5.0, "[M]", "Force per unit action (mpe2's sensitivity).", gt=0)
-    max_speed: float | None = _f(None, "[M]", "Optional speed clip; None means no clip.", gt=0)
+    sensitivity: float = _f(5.0, "[M]", "Force per unit action (mpe2's sensitivity).", gt=0, le=1e6)
+    max_speed: float | None = _f(
+        None, "[M]", "Optional speed clip; None means no clip.", gt=0, le=1e6
+    )
 
     # --- radio model (SPEC 3) ----------------------------------------------------------------
     radio: bool = _f(True, "[P 2.3]", "Compute SIR; False zeroes SIR in observations and reward.")
-    site_ring_radius: float = _f(0.6667, "[S]", "Radius of the ring of fixed sites (km).", ge=0)
+    site_ring_radius: float = _f(
+        0.6667, "[S]", "Radius of the ring of fixed sites (km).", ge=0, le=1_000
+    )
     site_azimuths_deg: tuple[float, ...] = _f(
         (30.0, 90.0, 150.0, 210.0, 270.0, 330.0), "[S]", "Azimuths of the fixed sites (deg)."
     )
     sector_boresights_deg: tuple[float, ...] = _f(
         (-120.0, 0.0, 120.0), "[S, P 4.1]", "Sector boresights from +x (deg); 3 cells per site."
     )
-    bs_height_m: float = _f(25.0, "[S, C]", "Antenna height of every site (m).", ge=0)
-    ugv_height_m: float = _f(0.0, "[P 4.1]", "UGV antenna height (m).", ge=0)
-    tx_power_dbm: float = _f(20.0, "[P 4.1]", "Transmit power per cell (dBm).")
+    bs_height_m: float = _f(25.0, "[S, C]", "Antenna height of every site (m).", ge=0, le=10_000)
+    ugv_height_m: float = _f(0.0, "[P 4.1]", "UGV antenna height (m).", ge=0, le=10_000)
+    tx_power_dbm: float = _f(20.0, "[P 4.1]", "Transmit power per cell (dBm).", ge=-100, le=100)
     pathloss_db_at_1km: float = _f(
-        128.1, "[3] TR 36.814", "Path loss at d0 = 1 km, so beta0 = -128.1 dB (eq. 3)."
+        128.1,
+        "[3] TR 36.814",
+        "Path loss at d0 = 1 km, so beta0 = -128.1 dB (eq. 3).",
+        ge=0,
+        le=300,
     )
-    pathloss_exponent: float = _f(3.76, "[3] TR 36.814", "Path-loss exponent gamma (eq. 3).", gt=0)
+    pathloss_exponent: float = _f(
+        3.76, "[3] TR 36.814", "Path-loss exponent gamma (eq. 3).", gt=0, le=10
+    )
     min_distance_km: float = _f(0.035, "[3]", "Floor on the 3-D link distance (km).", gt=0)
-    element_max_gain_db: float = _f(8.0, "[3] TR 38.901", "Antenna element peak gain (dBi).")
+    element_max_gain_db: float = _f(
+        8.0, "[3] TR 38.901", "Antenna element peak gain (dBi).", ge=-100, le=100
+    )
     element_hpbw_deg: float = _f(65.0, "[3] TR 38.901", "Element 3 dB beamwidth (deg).", gt=0)
-    element_max_atten_db: float = _f(30.0, "[3] TR 38.901", "Element attenuation cap (dB).", gt=0)
+    element_max_atten_db: float = _f(
+        30.0, "[3] TR 38.901", "Element attenuation cap (dB).", gt=0, le=300
+    )
     array_elements: int = _f(
         8, "[S]", "Elements of the vertical uniform linear array.", ge=1, le=64
     )
     array_spacing_wavelengths: float = _f(0.5, "[S]", "Element spacing (wavelengths).", gt=0)
-    downtilt_deg: float = _f(10.0, "[S]", "Electrical downtilt (deg).")
+    downtilt_deg: float = _f(10.0, "[S]", "Electrical downtilt (deg).", ge=-90, le=90)
     fading: Literal["rayleigh", "none"] = _f(
         "rayleigh", "[S, P eq. 2]", "Small-scale fading: Rayleigh power gain ~ Exp(1), or none."
     )
     noise_dbm: float | None = _f(
-        None, "[P 4.1]", "Noise power (dBm); None gives SIR (eq. 1), -65 gives SINR."
+        None,
+        "[P 4.1]",
+        "Noise power (dBm); None gives SIR (eq. 1), -65 gives SINR.",
+        ge=-300,
+        le=100,
     )
-    outage_db: float = _f(0.0, "[P 4.1]", "Outage threshold on SIR (dB).")
+    outage_db: float = _f(0.0, "[P 4.1]", "Outage threshold on SIR (dB).", ge=-100, le=100)
 
     # --- reward and metrics (SPEC 5, 6) -----------------------------------------------------
-    w_comm: float = _f(1.0, "[C]", "Weight of the communication term (eq. 6).")
-    w_dist: float = _f(1.0, "[C]", "Weight of the distance term (eq. 6-7).")
-    w_coll: float = _f(1.0, "[C]", "Weight of the collision term (eq. 8).")
-    w_bound: float = _f(1.0, "[C, M]", "Weight of simple_tag's boundary penalty.")
-    sir_clip_low_db: float = _f(-10.0, "[C]", "SIR clipped below at this value in q_u (dB).")
-    sir_clip_high_db: float = _f(20.0, "[C]", "SIR clipped above at this value in q_u (dB).")
+    w_comm: float = _f(1.0, "[C]", "Weight of the communication term (eq. 6).", ge=-1e6, le=1e6)
+    w_dist: float = _f(1.0, "[C]", "Weight of the distance term (eq. 6-7).", ge=-1e6, le=1e6)
+    w_coll: float = _f(1.0, "[C]", "Weight of the collision term (eq. 8).", ge=-1e6, le=1e6)
+    w_bound: float = _f(1.0, "[C, M]", "Weight of simple_tag's boundary penalty.", ge=-1e6, le=1e6)
+    sir_clip_low_db: float = _f(
+        -10.0, "[C]", "SIR clipped below at this value in q_u (dB).", ge=-100, le=100
+    )
+    sir_clip_high_db: float = _f(
+        20.0, "[C]", "SIR clipped above at this value in q_u (dB).", ge=-100, le=100
+    )
     sir_scale_db: float = _f(10.0, "[C]", "q_u = clip(SIR_dB) / sir_scale_db.", gt=0)
-    boundary_start: float = _f(0.9, "[M]", "Boundary penalty starts past this |coordinate|.")
+    boundary_start: float = _f(
+        0.9, "[M]", "Boundary penalty starts past this |coordinate|.", ge=0, le=1_000
+    )
     cover_radius: float = _f(0.1, "[M]", "A target is covered when a UGV is this close.", gt=0)
 
     @property
@@ -195,10 +222,10 @@ def _describe(err: ValidationError) -> str:
     parts = []
     for e in err.errors():
         field = ".".join(str(x) for x in e["loc"]) or "config"
-        msg = e["msg"]
+        msg = e["msg"].removeprefix("Value error, ")  # a check across fields names them
         if e["type"] == "extra_forbidden":
             msg = "unknown field; see `CommNavConfig.model_fields` for the allowed names"
-        elif e["loc"]:
+        elif e["loc"] and e["type"] != "value_error":
             msg += f", got {e['input']!r}"
         parts.append(f"{field}: {msg}")
     return "; ".join(parts)

@@ -91,6 +91,15 @@ def run_sweep(
                     report.rerun[r.run_id] = s
                 todo.append(r)
         _say_plan(console, report, todo, states)
+        store.manifests()  # what lies in the folder but is not its runs: said, never used
+        foreign = {p: why for p, why in store.skipped.items() if p.stem not in states}
+        if foreign:
+            path, why = next(iter(foreign.items()))
+            console.print(
+                f"[yellow]ignoring {len(foreign)} file(s) that are not runs of this folder[/], "
+                f"e.g. {escape(str(path))}: {escape(why)}",
+                soft_wrap=True,
+            )
         if todo:
             pool = RayPool(ray_address) if backend == "ray" else LocalPool(workers)
             _dispatch(todo, store, pool, console, report)
