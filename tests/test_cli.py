@@ -224,3 +224,15 @@ def test_report_checks_that_its_output_is_writable_before_reading(tmp_path, monk
         app, ["report", "--results", str(tmp_path), "--out", str(tmp_path / "o")]
     )
     assert res.exit_code == 2 and "o: cannot write here (Permission denied)" in _said(res)
+
+
+def test_a_bad_scenario_is_named_before_training(tmp_path, monkeypatch):
+    monkeypatch.setattr(
+        "ugvbench.experiment.runner.run", lambda *a, **k: pytest.fail("training started")
+    )
+    for scenario, message in [
+        ("nowhere", "error: --scenario: unknown scenario 'nowhere'"),
+        ("os.path", "error: scenario: posixpath has no parallel_env"),
+    ]:
+        res = CliRunner().invoke(app, [*TRAIN, "--scenario", scenario, "--out", str(tmp_path)])
+        assert res.exit_code == 2 and _said(res).startswith(message), res.output

@@ -62,22 +62,33 @@ def _parse_assignments(items: list[str], option: str) -> dict[str, Any]:
 def _run_config(env: list[str], set_: list[str], **settings: Any) -> Any:
     """The RunConfig of ``train`` and ``diagnose``, checked before any work: a bad value is an
     error naming its option and field (``--set batch_size=16.5``), never a traceback later."""
+    from ugvbench.algos.registry import get, make_config
     from ugvbench.config_values import FieldError
     from ugvbench.env import ConfigError
+    from ugvbench.env.pz_batch import is_pettingzoo_scenario
+    from ugvbench.experiment.envs import ENV_ERRORS, make_run_env
     from ugvbench.experiment.runner import RunConfig
 
     env_overrides = _parse_assignments(env, "--env")
     algo_overrides = _parse_assignments(set_, "--set")
     try:
-        return RunConfig(env_overrides=env_overrides, algo_overrides=algo_overrides, **settings)
+        cfg = RunConfig(env_overrides=env_overrides, algo_overrides=algo_overrides, **settings)
     except FieldError as err:
         option = "--set" if err.field in algo_overrides else "--" + err.field.replace("_", "-")
         value = algo_overrides.get(err.field, settings.get(err.field))
         _fail(f"{option} {err.field}={value!r}: {err.message}")
     except ConfigError as err:
-        _fail(f"--env {err}")
-    except ValueError as err:  # an unknown algorithm, scenario or PettingZoo argument
+        _fail(f"--{err}" if str(err).startswith("scenario:") else f"--env {err}")
+    except ValueError as err:  # an unknown algorithm
         _fail(err)
+    try:  # a PettingZoo scenario is imported and built once, before the progress bar
+        if is_pettingzoo_scenario(cfg.scenario):
+            config = make_config(cfg.algorithm, **cfg.algo_overrides)
+            discrete = get(cfg.algorithm).learner.uses_discrete_actions(config)
+            make_run_env(cfg.scenario, cfg.env_overrides, discrete)
+    except ENV_ERRORS as err:
+        _fail(err)
+    return cfg
 
 
 @app.command()
@@ -526,7 +537,11 @@ def status(results: ResultsOpt = Path("results"), verify: VerifyOpt = True) -> N
     for col in ("experiment", "algorithm", "complete", "failed", "not valid", "last ended"):
         table.add_column(col)
     notes: list[str] = []
-    for exp_dir in sorted(p for p in results.iterdir() if p.is_dir()):
+    try:
+        folders = sorted(p for p in results.iterdir() if p.is_dir())
+    except OSError as err:
+        _fail(f"{results}: cannot read the folder ({err.strerror or err})")
+    for exp_dir in folders:
         if (exp_dir / "report.md").exists() and not (exp_dir / "store.json").exists():
             continue  # `ugvbench report`'s own folder
         if not valid_name(exp_dir.name) or not (exp_dir / "store.json").is_file():
@@ -536,7 +551,7 @@ def status(results: ResultsOpt = Path("results"), verify: VerifyOpt = True) -> N
         try:
             store.check_schema()
             manifests = store.manifests()
-        except StoreError as err:
+        except (StoreError, OSError) as err:
             notes.append(f"skipped {exp_dir}: {err}")
             continue
         notes += [f"skipped {p}: {why}" for p, why in store.skipped.items()]

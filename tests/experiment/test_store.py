@@ -148,6 +148,7 @@ def test_the_manifest_must_agree_with_its_folder_file_and_tables(tiny_spec, tmp_
         "seed": ({**good, "seed": 1}, "its seed 1 is not its run config's"),
         "list": ([good], "a JSON list, not an object"),
         "no run_id": ({k: v for k, v in good.items() if k != "run_id"}, "run_id None"),
+        "files": ({**good, "files": {"episodes": 5}}, "its files are not"),
     }
     for what, (edited, message) in edits.items():
         path.write_text(json.dumps(edited))

@@ -366,20 +366,17 @@ class ExperimentStore:
             return RunState("failed", str(m.get("error") or ""))
         if m.get("status") != "complete":
             return RunState("partial", f"manifest status {m.get('status')!r}")
-        files = m.get("files")
-        if not isinstance(files, dict) or set(files) != set(KINDS[:-1]):
-            return RunState("partial", "the manifest lists no content hashes")
-        for kind, entry in files.items():
+        for kind, entry in m["files"].items():  # checked by _manifest_problem
             p = self.path(kind, run_id)
             try:
                 if not verify:
-                    if p.is_symlink() or p.stat().st_size != entry.get("bytes"):
+                    if p.is_symlink() or p.stat().st_size != entry["bytes"]:
                         return RunState("partial", f"{p}: missing or of another size")
                     continue
                 data = read_regular(p)
             except (OSError, StoreError) as err:
                 return RunState("partial", f"{p}: {err}")
-            if _sha256(data) != entry.get("sha256"):
+            if _sha256(data) != entry["sha256"]:
                 return RunState("changed", f"{p}: its content is not what the run stored")
         return RunState("complete")
 
@@ -570,8 +567,21 @@ def _manifest_problem(m: dict[str, Any]) -> str:
                     f"its {field} {m[field]!r} is not its run config's {config[key]!r} "
                     "(the manifest was edited)"
                 )
-    if m.get("status") == "complete" and not isinstance(m.get("rows"), dict):
-        return "its rows are not a table -> count object"
+    if m.get("status") == "complete":
+        if not isinstance(m.get("rows"), dict):
+            return "its rows are not a table -> count object"
+        files = m.get("files")
+        if (
+            not isinstance(files, dict)
+            or set(files) != set(KINDS[:-1])
+            or not all(
+                isinstance(e, dict)
+                and isinstance(e.get("sha256"), str)
+                and isinstance(e.get("bytes"), int)
+                for e in files.values()
+            )
+        ):
+            return f"its files are not {list(KINDS[:-1])} -> sha256 and bytes"
     return ""
 
 
