@@ -236,3 +236,27 @@ def test_a_bad_scenario_is_named_before_training(tmp_path, monkeypatch):
     ]:
         res = CliRunner().invoke(app, [*TRAIN, "--scenario", scenario, "--out", str(tmp_path)])
         assert res.exit_code == 2 and _said(res).startswith(message), res.output
+
+
+def test_values_found_by_review_are_named_not_tracebacks(tmp_path, monkeypatch):
+    monkeypatch.setattr(
+        "ugvbench.experiment.runner.run", lambda *a, **k: pytest.fail("training started")
+    )
+    long = "1" * 5000  # past Python's 4,300-digit limit for int()
+    res = CliRunner().invoke(app, [*TRAIN, "--out", str(tmp_path), "--set", f"batch_size={long}"])
+    assert res.exit_code == 2 and "--set batch_size=" in _said(res)
+    assert isinstance(res.exception, SystemExit)  # an exit, not an uncaught error
+    spread = ["--scenario", "mpe2.simple_spread_v3", "--out", str(tmp_path)]
+    for value, message in [("NaN", "--env N=nan: values must be finite"), ("100000", "at most 64")]:
+        res = CliRunner().invoke(app, [*TRAIN, *spread, "--env", f"N={value}"])
+        assert res.exit_code == 2 and message in _said(res), res.output
+
+
+def test_a_spec_env_key_with_regex_characters_is_named(tmp_path):
+    from tests.experiment.conftest import SPEC
+
+    spec = tmp_path / "odd.toml"
+    spec.write_text(SPEC.replace("n_obstacles = 1", 'n_obstacles = 1\n"a(" = 1'))
+    res = CliRunner().invoke(app, ["plan", str(spec), "--scale", "smoke"])
+    assert res.exit_code == 2 and "unknown field" in _said(res)
+    assert isinstance(res.exception, SystemExit)

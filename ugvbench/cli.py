@@ -54,7 +54,7 @@ def _parse_assignments(items: list[str], option: str) -> dict[str, Any]:
             raise typer.BadParameter(f"{item!r}: expected key=value", param_hint=option)
         try:
             out[key.strip()] = json.loads(raw)
-        except (json.JSONDecodeError, RecursionError):
+        except (ValueError, RecursionError):  # not JSON (or an integer of 4,300+ digits)
             out[key.strip()] = raw
     return out
 
@@ -74,9 +74,14 @@ def _run_config(env: list[str], set_: list[str], **settings: Any) -> Any:
     try:
         cfg = RunConfig(env_overrides=env_overrides, algo_overrides=algo_overrides, **settings)
     except FieldError as err:
-        option = "--set" if err.field in algo_overrides else "--" + err.field.replace("_", "-")
-        value = algo_overrides.get(err.field, settings.get(err.field))
-        _fail(f"{option} {err.field}={value!r}: {err.message}")
+        if err.field in algo_overrides:
+            _fail(f"--set {err.field}={algo_overrides[err.field]!r}: {err.message}")
+        if err.field in env_overrides:
+            _fail(f"--env {err.field}={env_overrides[err.field]!r}: {err.message}")
+        if err.field in settings:
+            option = "--" + err.field.replace("_", "-")
+            _fail(f"{option} {err.field}={settings[err.field]!r}: {err.message}")
+        _fail(err)
     except ConfigError as err:
         _fail(f"--{err}" if str(err).startswith("scenario:") else f"--env {err}")
     except ValueError as err:  # an unknown algorithm

@@ -27,6 +27,8 @@ from pydantic import ConfigDict, TypeAdapter, ValidationError
 __all__ = [
     "FLOAT_LIMIT",
     "INT_LIMIT",
+    "PETTINGZOO_INT_LIMIT",
+    "PETTINGZOO_LIMITS",
     "RATE_LIMIT",
     "SIZE_LIMITS",
     "FieldError",
@@ -133,12 +135,22 @@ def _floats(value: Any) -> list[float]:
     return []
 
 
+#: Bounds of a PettingZoo environment's integer arguments (its own types are checked when it
+#: is built): mpe2's agent count and episode length, and any other integer.
+PETTINGZOO_LIMITS: dict[str, int] = {"N": 64, "max_cycles": 10_000}
+PETTINGZOO_INT_LIMIT = 1_000_000
+
+
 def check_finite(values: Mapping[str, Any], option: str) -> None:
     """Refuse a non-finite number among ``values`` (``--env`` / ``--set`` parsed as JSON reads
-    ``Infinity`` and ``NaN``), naming the option and the field."""
+    ``Infinity`` and ``NaN``), or an integer past :data:`PETTINGZOO_LIMITS` (these are a
+    PettingZoo environment's arguments), naming the field."""
     for name, value in values.items():
         if _non_finite(value):
-            raise FieldError(name, f"{option} {name}={value!r}: values must be finite numbers")
+            raise FieldError(name, "values must be finite numbers")
+        limit = PETTINGZOO_LIMITS.get(name, PETTINGZOO_INT_LIMIT)
+        if isinstance(value, int) and not isinstance(value, bool) and abs(value) > limit:
+            raise FieldError(name, f"must be at most {limit:,} in size, got {value:,}")
 
 
 def _non_finite(value: Any) -> bool:

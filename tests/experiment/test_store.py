@@ -130,37 +130,51 @@ def test_a_table_rewritten_with_the_same_rows_is_found(tiny_spec, tmp_path):
     assert st.status(runs[0].run_id) == "changed"
     with pytest.raises(StoreError, match="sha256 mismatch"):
         st.read("evals", strict=True)
+    with pytest.raises(StoreError, match="bytes, its manifest records"):  # --no-verify
+        st.read("evals", strict=True, verify=False)
 
 
 def test_the_manifest_must_agree_with_its_folder_file_and_tables(tiny_spec, tmp_path):
     import json
 
+    from ugvbench.experiment.store import manifest_digest
+
     runs, st = _stored(tiny_spec, tmp_path, algorithms=["maddpg"])
     path = st.path("manifests", runs[0].run_id)
     good = json.loads(path.read_text())
+    assert good["digest"] == manifest_digest(good)
+
+    def forged(m: dict) -> dict:  # an edit whose digest was recomputed too
+        return {**m, "digest": manifest_digest(m)}
+
+    edited = "the digest of the manifest does not match: it was edited after the run"
     edits = {
-        "algorithm": (
-            {**good, "algorithm": "ga-maddpg"},
+        "algorithm": ({**good, "algorithm": "ga-maddpg"}, edited),
+        "scale": ({**good, "scale": "paper"}, edited),
+        "budget": ({**good, "run_config": {**good["run_config"], "episodes": 100}}, edited),
+        "forged algorithm": (
+            forged({**good, "algorithm": "ga-maddpg"}),
             "its algorithm 'ga-maddpg' is not its run config's",
         ),
+        "forged seed": (forged({**good, "seed": 1}), "its seed 1 is not its run config's"),
+        "scenario type": (forged({**good, "scenario": ["small-world"]}), "is not a str"),
         "run_id": ({**good, "run_id": runs[1].run_id}, "is not its file name's"),
         "experiment": ({**good, "experiment": "other"}, "a run of experiment 'other'"),
-        "seed": ({**good, "seed": 1}, "its seed 1 is not its run config's"),
         "list": ([good], "a JSON list, not an object"),
         "no run_id": ({k: v for k, v in good.items() if k != "run_id"}, "run_id None"),
-        "files": ({**good, "files": {"episodes": 5}}, "its files are not"),
+        "files": (forged({**good, "files": {"episodes": 5}}), "its files are not"),
     }
-    for what, (edited, message) in edits.items():
-        path.write_text(json.dumps(edited))
+    for what, (changed, message) in edits.items():
+        path.write_text(json.dumps(changed))
         with pytest.raises(StoreError, match=re.escape(message)):
             st.read("episodes", strict=True)
         kept = st.manifests()  # the lenient reader (status, run) passes it over, and says why
         assert message in st.skipped[path] and len(kept) == 1, what
         assert st.status(runs[0].run_id) == "partial"  # `ugvbench run` redoes that run
-    # both manifest and run config edited: the tables' own columns still tell
+    # manifest and run config both relabelled, digest recomputed: the tables' columns tell
     relabelled = {**good, "algorithm": "masac", "run_config": {**good["run_config"]}}
     relabelled["run_config"]["algorithm"] = "masac"
-    path.write_text(json.dumps(relabelled))
+    path.write_text(json.dumps(forged(relabelled)))
     with pytest.raises(StoreError, match=r"its algorithm column holds \['maddpg'\]"):
         st.read("episodes", strict=True, verify=False)
 
@@ -233,3 +247,15 @@ def test_results_that_are_a_file_are_refused(tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(StoreError, match="not a folder; --results names a folder"):
         ExperimentStore(tmp_path / "file", "tiny").check_schema()
+
+
+def test_a_fifo_in_the_store_is_refused_without_blocking(tiny_spec, tmp_path):
+    import os
+
+    runs, st = _stored(tiny_spec, tmp_path, seeds=1, algorithms=["random"])
+    table = st.path("episodes", runs[0].run_id)
+    table.unlink()
+    os.mkfifo(table)  # a reader that opened it blocking would wait for a writer forever
+    assert st.check(runs[0].run_id).status == "partial"
+    with pytest.raises(StoreError, match="not a regular file"):
+        st.read("episodes", strict=True)

@@ -75,6 +75,20 @@ def test_one_run_per_seed_and_seeds_short_of_the_scale_are_reported(write_result
     assert any("fewer seeds than the small scale's 3: ga-maddpg (1)" in m for m in short.missing())
 
 
+def _forge(manifest, table) -> None:
+    """Rewrite a manifest to vouch for ``table`` as it now is (hash, size, digest)."""
+    import hashlib
+
+    from ugvbench.experiment.store import manifest_digest
+
+    data = json.loads(manifest.read_text())
+    blob = table.read_bytes()
+    entry = {"sha256": hashlib.sha256(blob).hexdigest(), "bytes": len(blob)}
+    data["files"][table.parent.name] = entry
+    data["digest"] = manifest_digest(data)
+    manifest.write_text(json.dumps(data))
+
+
 def test_row_counts_columns_and_manifest_fields_are_checked(write_results):
     import pandas as pd
 
@@ -83,16 +97,22 @@ def test_row_counts_columns_and_manifest_fields_are_checked(write_results):
     table = sorted((exp / "episodes").glob("*.parquet"))[0]
     df = pd.read_parquet(table)
     original = table.read_bytes()
+    manifest = exp / "manifests" / f"{table.stem}.json"
     df.iloc[:-1].to_parquet(table, index=False)
     with pytest.raises(StoreError, match=re.escape(table.name) + ": its content is not what"):
         load_results(root, ["generalisation-2"])
-    with pytest.raises(StoreError, match="rows, its manifest records"):  # without the hashes
+    with pytest.raises(StoreError, match="bytes, its manifest records"):  # without the hashes
         load_results(root, ["generalisation-2"], verify=False)
+    _forge(manifest, table)  # a manifest rewritten to vouch for the file: the rows still tell
+    with pytest.raises(StoreError, match="rows, its manifest records"):
+        load_results(root, ["generalisation-2"])
     df.rename(columns={"return": "reward"}).to_parquet(table, index=False)
+    _forge(manifest, table)
     with pytest.raises(StoreError, match="not the episodes schema"):
-        load_results(root, ["generalisation-2"], verify=False)
+        load_results(root, ["generalisation-2"])
     table.write_bytes(original)
-    manifest = exp / "manifests" / f"{table.stem}.json"
+    _forge(manifest, table)
+    load_results(root, ["generalisation-2"])  # the original, vouched for again
     data = json.loads(manifest.read_text())
     del data["resolved"]
     manifest.write_text(json.dumps(data))

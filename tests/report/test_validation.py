@@ -70,9 +70,13 @@ def test_rows_compare_each_method_with_random_and_its_reference(spread):
 
 
 def _set_env(root, key, value, only_first=False):
+    """Runs of other environment arguments, as if stored so (the manifest's digest too)."""
+    from ugvbench.experiment.store import manifest_digest
+
     for path in sorted((root / EXPERIMENT / "manifests").glob("*.json")):
         m = json.loads(path.read_text())
         m["resolved"]["env"][key] = value
+        m["digest"] = manifest_digest(m)
         path.write_text(json.dumps(m))
         if only_first:
             return

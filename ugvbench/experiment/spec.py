@@ -284,7 +284,9 @@ def load_spec(name_or_path: str) -> ExperimentSpec:
         except ENV_ERRORS as err:
             field, _, rest = str(err).partition(": ")
             field = field.split(".")[0]  # bs_start.0: the field, not its element
-            found = [(m.start(), k) for k in v.env if (m := re.search(rf"\b{k}\b", rest))]
+            found = [
+                (m.start(), k) for k in v.env if (m := re.search(rf"\b{re.escape(k)}\b", rest))
+            ]
             if field not in v.env and found:  # a check across fields: the first it names
                 field = min(found)[1]
             if field in v.env:

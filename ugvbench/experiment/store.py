@@ -10,7 +10,8 @@ Layout::
         trajectories/<run_id>.parquet  /  (final-evaluation paths, Fig. 8)
         policies/<run_id>.pt           final weights (torch.load(..., weights_only=True))
         manifests/<run_id>.json        resolved spec, scale, versions, host, times, status,
-                                       and the sha256 and size of each file above
+                                       the sha256 and size of each file above, and the
+                                       digest of the manifest itself
         .lock                          held by the sweep that writes here
 
 so that ``pandas.read_parquet("results/<experiment>/episodes")`` loads every run. Every file
@@ -23,9 +24,12 @@ What is verified, and when (docs: the README's "The results store"):
 
 - ``status`` and ``run`` (resume) hash every file of each run against its manifest; a run
   whose file changed is "changed" and is rerun, and the sweep says so;
-- ``report`` hashes every table it reads (``--no-verify`` skips this) and checks that the
-  manifest's experiment, variant, method, seed and run id agree with the folder, the file
-  name, the run config and the tables' own columns; any mismatch is an error naming the file.
+- ``report`` hashes every table it reads (``--no-verify``: compares sizes instead) and
+  checks that the manifest's experiment, variant, method, seed and run id agree with the
+  folder, the file name, the run config and the tables' own columns; any mismatch is an error
+  naming the file;
+- everywhere, a manifest's ``digest`` (the sha256 of its own content) must match: an edited
+  manifest (another scale, budget or label) is not a complete run.
 
 Names become paths only once validated (experiment names and run ids are slugs); the store's
 folders and files are never symbolic links (the lock is opened with ``O_NOFOLLOW``, files are
@@ -221,7 +225,9 @@ def read_regular(path: Path) -> bytes:
     """A file's bytes, refusing a symbolic link or anything but a regular file
     (:class:`StoreError`); a missing file raises FileNotFoundError."""
     try:
-        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+        # O_NONBLOCK: a FIFO planted in the folder opens at once (and is refused below)
+        # instead of blocking the reader; it changes nothing for a regular file
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
     except OSError as err:
         if err.errno == errno.ELOOP:
             raise StoreError(
@@ -436,7 +442,9 @@ class ExperimentStore:
         self._write_manifest(run.run_id, manifest)
 
     def _write_manifest(self, run_id: str, manifest: dict[str, Any]) -> None:
-        text = json.dumps(manifest, indent=2, sort_keys=True, default=str)
+        manifest = json.loads(json.dumps(manifest, default=str))  # as it will read back
+        manifest["digest"] = manifest_digest(manifest)
+        text = json.dumps(manifest, indent=2, sort_keys=True)
         atomic_write_bytes(self.path("manifests", run_id), text.encode())
 
     def manifests(self, strict: bool = False) -> list[dict[str, Any]]:
@@ -491,6 +499,12 @@ class ExperimentStore:
             redo = f"delete its manifest {self.path('manifests', r).name} and rerun `ugvbench run`"
             try:
                 data = read_regular(path)
+                if strict and not verify and len(data) != m["files"][table]["bytes"]:
+                    raise StoreError(
+                        f"{path}: {len(data):,} bytes, its manifest records "
+                        f"{m['files'][table]['bytes']:,}: the file was changed after the run; "
+                        "`ugvbench run` reruns this run"
+                    )
                 if strict and verify and _sha256(data) != m["files"][table]["sha256"]:
                     raise StoreError(
                         f"{path}: its content is not what the run stored (sha256 mismatch with "
@@ -548,17 +562,38 @@ def _check_columns(path: Path, table: str, df: pd.DataFrame) -> pd.DataFrame:
 
 
 #: Fields every manifest has, and those a complete run's manifest adds.
-MANIFEST_FIELDS = ("run_id", "status", "experiment", "scenario", "algorithm", "seed")
+MANIFEST_FIELDS = ("run_id", "status", "experiment", "scenario", "algorithm", "seed", "digest")
 COMPLETE_FIELDS = ("rows", "files", "resolved", "run_config", "versions", "ended")
 
 
+def manifest_digest(m: dict[str, Any]) -> str:
+    """The sha256 of a manifest's canonical JSON, its own ``digest`` left out: an edit of any
+    field (the scale, the budget, a label, the resolved config) changes it."""
+    body = {k: v for k, v in m.items() if k != "digest"}
+    return _sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode())
+
+
+#: The types of the fields every manifest has.
+_FIELD_TYPES = {"run_id": str, "status": str, "experiment": str, "scenario": str}
+_FIELD_TYPES |= {"algorithm": str, "seed": int}
+
+
 def _manifest_problem(m: dict[str, Any]) -> str:
-    """Why a manifest is not one this version wrote ("" if it is): a field missing, or a
+    """Why a manifest is not one this version wrote ("" if it is): a field missing or of
+    another type, a digest that its content does not give (the manifest was edited), or a
     method or seed that its run config contradicts."""
     need = MANIFEST_FIELDS + (COMPLETE_FIELDS if m.get("status") == "complete" else ())
     lacking = [k for k in need if k not in m]
     if lacking:
         return f"the run manifest lacks {lacking} (not written by this version of ugvbench)"
+    for key, kind in _FIELD_TYPES.items():
+        if not isinstance(m[key], kind) or isinstance(m[key], bool):
+            return f"its {key} {m[key]!r} is not a {kind.__name__}"
+    if m.get("digest") != manifest_digest(m):
+        return (
+            "its content is not what the run wrote (the digest of the manifest does not "
+            "match: it was edited after the run)"
+        )
     config = m.get("run_config")
     if isinstance(config, dict):
         for key, field in (("algorithm", "algorithm"), ("seed", "seed")):
