@@ -32,8 +32,9 @@ __all__ = [
     "RATE_LIMIT",
     "SIZE_LIMITS",
     "FieldError",
+    "as_tuples",
     "check_dataclass_values",
-    "check_finite",
+    "check_pettingzoo_args",
 ]
 
 #: Upper bounds of the fields that size arrays or networks: far above any published setting
@@ -87,9 +88,9 @@ def _adapter(hint: Any) -> TypeAdapter[Any]:
     return TypeAdapter(hint, config=_STRICT)
 
 
-def _tuples(value: Any) -> Any:
-    """Lists (TOML's and JSON's arrays) as tuples, nested."""
-    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
+def as_tuples(value: Any) -> Any:
+    """Lists (TOML's and JSON's arrays) as the tuples a config declares, nested."""
+    return tuple(as_tuples(v) for v in value) if isinstance(value, list) else value
 
 
 def _describe(err: ValidationError) -> str:
@@ -113,7 +114,7 @@ def check_dataclass_values(cls: type, values: Mapping[str, Any], owner: str) -> 
     out = {}
     for name, value in values.items():
         try:
-            checked = _adapter(hints[name]).validate_python(_tuples(value))
+            checked = _adapter(hints[name]).validate_python(as_tuples(value))
         except ValidationError as err:
             raise FieldError(name, f"{_describe(err)}, got {value!r}") from None
         if isinstance(checked, int) and not isinstance(checked, bool):
@@ -141,10 +142,10 @@ PETTINGZOO_LIMITS: dict[str, int] = {"N": 64, "max_cycles": 10_000}
 PETTINGZOO_INT_LIMIT = 1_000_000
 
 
-def check_finite(values: Mapping[str, Any], option: str) -> None:
-    """Refuse a non-finite number among ``values`` (``--env`` / ``--set`` parsed as JSON reads
-    ``Infinity`` and ``NaN``), or an integer past :data:`PETTINGZOO_LIMITS` (these are a
-    PettingZoo environment's arguments), naming the field."""
+def check_pettingzoo_args(values: Mapping[str, Any]) -> None:
+    """A PettingZoo environment's arguments (its own types are checked when it is built):
+    refuse a non-finite number (``--env`` parsed as JSON reads ``Infinity`` and ``NaN``) or an
+    integer past :data:`PETTINGZOO_LIMITS`, naming the field."""
     for name, value in values.items():
         if _non_finite(value):
             raise FieldError(name, "values must be finite numbers")

@@ -180,7 +180,12 @@ def test_a_run_whose_critic_loss_turns_non_finite_fails_as_diverged(monkeypatch)
 def test_a_loss_a_step_did_not_compute_is_no_divergence():
     """MATD3's delayed actor records NaN for the steps without an actor update."""
     cfg = RunConfig(
-        algorithm="matd3", episodes=32, num_envs=8, eval_episodes=2, env_overrides=TINY_ENV
+        "matd3",
+        episodes=32,
+        num_envs=8,
+        eval_episodes=2,
+        env_overrides=TINY_ENV,
+        algo_overrides=FAST,
     )
-    result = run(RunConfig(**{**cfg.__dict__, "algo_overrides": FAST}))
+    result = run(cfg)
     assert result.updates["actor_loss"].isna().any() and result.updates["critic_loss"].notna().all()

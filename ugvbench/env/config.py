@@ -21,6 +21,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from ugvbench.config_values import as_tuples
+
 __all__ = ["SCENARIOS", "CommNavConfig", "ConfigError", "fields_markdown", "scenario_config"]
 
 
@@ -241,7 +243,7 @@ def scenario_config(scenario: str = "main", **overrides: Any) -> CommNavConfig:
         raise ConfigError(
             f"scenario: unknown scenario {scenario!r}; choose one of {sorted(SCENARIOS)}"
         )
-    overrides = {k: _tuples(v) for k, v in overrides.items()}
+    overrides = {k: as_tuples(v) for k, v in overrides.items()}
     values: dict[str, Any] = {"scenario": scenario, **SCENARIOS[scenario], **overrides}
     n_bs = overrides.get("n_bs")
     if isinstance(n_bs, int) and not isinstance(n_bs, bool) and "bs_start" not in overrides:
@@ -252,11 +254,6 @@ def scenario_config(scenario: str = "main", **overrides: Any) -> CommNavConfig:
         raise ConfigError(_describe(err)) from None
     except TypeError as err:  # pragma: no cover - defensive: pydantic wraps most
         raise ConfigError(str(err)) from None
-
-
-def _tuples(value: Any) -> Any:
-    """TOML's and JSON's arrays as the tuples the fields declare, nested."""
-    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
 
 
 def _default_bs_start(n_bs: int) -> tuple[tuple[float, float], ...]:

@@ -37,6 +37,7 @@ __all__ = [
     "load_policy",
     "parquet_bytes",
     "policy_bytes",
+    "sha256_hex",
     "write_run_dir",
 ]
 
@@ -102,6 +103,11 @@ def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
     return path
 
 
+def sha256_hex(data: bytes) -> str:
+    """The sha256 of ``data``, as the manifests record it."""
+    return hashlib.sha256(data).hexdigest()
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> str:
     """Write ``data`` to ``path`` atomically (:func:`atomic_write`); returns its sha256."""
 
@@ -112,7 +118,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> str:
             os.fsync(f.fileno())  # on disk before the manifest that vouches for it
 
     atomic_write(path, write)
-    return hashlib.sha256(data).hexdigest()
+    return sha256_hex(data)
 
 
 def check_writable(folder: Path) -> None:

@@ -32,7 +32,7 @@ import torch
 
 from ugvbench.algos.base import RECORD_COLUMNS, Learner, UpdateRecord
 from ugvbench.algos.registry import get, make_config
-from ugvbench.config_values import FieldError, check_finite
+from ugvbench.config_values import FieldError, check_pettingzoo_args
 from ugvbench.env import scenario_config
 from ugvbench.env.pz_batch import is_pettingzoo_scenario
 from ugvbench.experiment.envs import TRAJECTORY_COLUMNS, RunEnv, make_run_env
@@ -93,7 +93,7 @@ class RunConfig:
         get(self.algorithm)  # an unknown name is named with the known ones
         make_config(self.algorithm, **self.algo_overrides)  # FieldError naming the field
         if is_pettingzoo_scenario(self.scenario):  # its arguments are checked when it is built
-            check_finite(self.env_overrides, "env")
+            check_pettingzoo_args(self.env_overrides)
         else:
             scenario_config(self.scenario, **self.env_overrides)  # ConfigError naming the field
 

@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import errno
 import fcntl
-import hashlib
 import io
 import json
 import os
@@ -71,6 +70,7 @@ from ugvbench.experiment.run_files import (
     atomic_write_bytes,
     parquet_bytes,
     policy_bytes,
+    sha256_hex,
 )
 from ugvbench.experiment.runner import RunResult
 from ugvbench.experiment.spec import PlannedRun, valid_name
@@ -215,10 +215,6 @@ class RunState:
 
     status: str
     reason: str = ""
-
-
-def _sha256(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
 
 
 def read_regular(path: Path) -> bytes:
@@ -382,7 +378,7 @@ class ExperimentStore:
                 data = read_regular(p)
             except (OSError, StoreError) as err:
                 return RunState("partial", f"{p}: {err}")
-            if _sha256(data) != entry["sha256"]:
+            if sha256_hex(data) != entry["sha256"]:
                 return RunState("changed", f"{p}: its content is not what the run stored")
         return RunState("complete")
 
@@ -415,8 +411,7 @@ class ExperimentStore:
         records each file's sha256 and size."""
         self._check_folder()
         labels = run.labels()
-        rows, files = {}, {}
-        blobs = {}
+        rows, files, blobs = {}, {}, {}
         for table in TABLES:
             df = conform(getattr(result, table), table, labels)
             blobs[table] = parquet_bytes(df)
@@ -505,7 +500,7 @@ class ExperimentStore:
                         f"{m['files'][table]['bytes']:,}: the file was changed after the run; "
                         "`ugvbench run` reruns this run"
                     )
-                if strict and verify and _sha256(data) != m["files"][table]["sha256"]:
+                if strict and verify and sha256_hex(data) != m["files"][table]["sha256"]:
                     raise StoreError(
                         f"{path}: its content is not what the run stored (sha256 mismatch with "
                         "its manifest): the file was changed or damaged after the run; "
@@ -570,12 +565,18 @@ def manifest_digest(m: dict[str, Any]) -> str:
     """The sha256 of a manifest's canonical JSON, its own ``digest`` left out: an edit of any
     field (the scale, the budget, a label, the resolved config) changes it."""
     body = {k: v for k, v in m.items() if k != "digest"}
-    return _sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode())
+    return sha256_hex(json.dumps(body, sort_keys=True, separators=(",", ":")).encode())
 
 
 #: The types of the fields every manifest has.
-_FIELD_TYPES = {"run_id": str, "status": str, "experiment": str, "scenario": str}
-_FIELD_TYPES |= {"algorithm": str, "seed": int}
+_FIELD_TYPES = {
+    "run_id": str,
+    "status": str,
+    "experiment": str,
+    "scenario": str,
+    "algorithm": str,
+    "seed": int,
+}
 
 
 def _manifest_problem(m: dict[str, Any]) -> str:
@@ -596,10 +597,10 @@ def _manifest_problem(m: dict[str, Any]) -> str:
         )
     config = m.get("run_config")
     if isinstance(config, dict):
-        for key, field in (("algorithm", "algorithm"), ("seed", "seed")):
-            if key in config and config[key] != m[field]:
+        for key in ("algorithm", "seed"):
+            if key in config and config[key] != m[key]:
                 return (
-                    f"its {field} {m[field]!r} is not its run config's {config[key]!r} "
+                    f"its {key} {m[key]!r} is not its run config's {config[key]!r} "
                     "(the manifest was edited)"
                 )
     if m.get("status") == "complete":
