@@ -106,22 +106,31 @@ def test_maddpg_beats_random_on_the_reduced_task():
 
 
 def test_maddpg_improves_on_the_main_scenario():
-    """Main scenario, a few thousand episodes at a test-friendly cadence: the training curve
-    rises (last fifth of the episodes against the first) and the final policy beats random."""
+    """Main scenario, a few thousand episodes at a test-friendly cadence, three seeds: the
+    training curve rises (last fifth of the episodes against the first) and the final policy
+    beats random, in the median over the seeds. One seed alone is a lottery at this budget:
+    measured on seeds 0, 1 and 2, the final return was -23, -30 and -52 (before the fused
+    optimiser of issue 15) and -49, -14 and -21 (after), against -43 for random."""
     episodes = 1500
-    cfg = RunConfig(
-        algorithm="maddpg",
-        episodes=episodes,
-        num_envs=32,
-        eval_every=episodes,
-        eval_episodes=32,
-        algo_overrides={**FAST, "batch_size": 256, "update_every": 10, "learning_starts": 2000},
-    )
-    result = run(cfg)
-    returns = result.episodes.sort_values("episode")["return"].to_numpy()
-    fifth = episodes // 5
-    first, last = returns[:fifth].mean(), returns[-fifth:].mean()
-    final = result.evals[result.evals.eval_round == result.evals.eval_round.max()]["return"].mean()
+    firsts, lasts, finals = [], [], []
+    for seed in (0, 1, 2):
+        cfg = RunConfig(
+            algorithm="maddpg",
+            episodes=episodes,
+            num_envs=32,
+            seed=seed,
+            eval_every=episodes,
+            eval_episodes=32,
+            algo_overrides={**FAST, "batch_size": 256, "update_every": 10, "learning_starts": 2000},
+        )
+        result = run(cfg)
+        returns = result.episodes.sort_values("episode")["return"].to_numpy()
+        fifth = episodes // 5
+        firsts.append(returns[:fifth].mean())
+        lasts.append(returns[-fifth:].mean())
+        last_round = result.evals.eval_round == result.evals.eval_round.max()
+        finals.append(result.evals[last_round]["return"].mean())
     rand = run(RunConfig(algorithm="random", episodes=1, eval_episodes=32)).evals["return"].mean()
-    assert last > first + 50.0, (first, last)
-    assert final > rand + 10.0, (final, rand)
+    first, last, final = np.median(firsts), np.median(lasts), np.median(finals)
+    assert last > first + 50.0, (firsts, lasts)
+    assert final > rand + 10.0, (finals, rand)

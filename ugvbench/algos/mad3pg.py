@@ -42,6 +42,7 @@ import numpy as np
 import torch
 
 from ugvbench.algos.base import EnvSpec, UpdateRecord
+from ugvbench.algos.core.networks import SplitInput
 from ugvbench.algos.core.nstep import NStepBatch, NStepReplayBuffer
 from ugvbench.algos.core.replay import Batch
 from ugvbench.algos.core.training import agent_rewards
@@ -156,6 +157,6 @@ class MAD3PG(MADDPG):
         logits = self.critic(self.critic_input(batch.obs, joint_act))
         return -(y * logits.log_softmax(-1)).sum(-1).mean(-1)
 
-    def q_for_actor(self, critic_in: torch.Tensor) -> torch.Tensor:
+    def q_for_actor(self, critic_in: torch.Tensor | SplitInput) -> torch.Tensor:
         """E[Z_i] = sum_k p_k z_k for agent i's actor loss, (A, N)."""
         return self.critic(critic_in).softmax(-1) @ self.support

@@ -31,7 +31,9 @@ from ugvbench.algos.base import EnvSpec, OffPolicyLearner
 from ugvbench.algos.core import (
     Batch,
     ReplayBuffer,
+    SplitInput,
     StackedMLP,
+    adam,
     agent_rewards,
     clip_grad_norm_per_net,
     gaussian_explore,
@@ -120,8 +122,8 @@ class MADDPG(OffPolicyLearner):
         self.actor_target = (
             copy.deepcopy(self.actor).requires_grad_(False) if self.target_actor else self.actor
         )
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=c.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=c.critic_lr)
+        self.actor_opt = adam(self.actor.parameters(), lr=c.actor_lr)
+        self.critic_opt = adam(self.critic.parameters(), lr=c.critic_lr)
         # (A, 1, A * act_dim): ones on agent i's own action slots, for the actor loss
         eye = torch.eye(a).repeat_interleave(spec.act_dim, dim=1)
         self._own = eye.unsqueeze(1)
@@ -199,24 +201,28 @@ class MADDPG(OffPolicyLearner):
         q = self.critic(self.critic_input(batch.obs, joint_act)).squeeze(-1)
         return (q - y).pow(2).mean(dim=-1)
 
-    def with_own_actions(self, batch: Batch, own: torch.Tensor) -> torch.Tensor:
-        """Critic inputs (A, N, in) for the actor losses: for agent i, the replayed joint action
-        with agent i's slots replaced by ``own[i]`` (A, N, act_dim), openai/maddpg's convention."""
+    def own_action_inputs(self, batch: Batch, own: torch.Tensor) -> SplitInput:
+        """Critic inputs for the actor losses, as a :data:`SplitInput`: the observations (N, D),
+        shared, and for agent i the replayed joint action with agent i's slots replaced by
+        ``own[i]`` (A, N, act_dim), openai/maddpg's convention: (A, N, A * act_dim)."""
         n = batch.obs.shape[0]
         replay = batch.act.reshape(1, n, -1)
         mine = self.joint_actions(own).unsqueeze(0)  # every agent's action in its own slots
-        joint = replay * (1.0 - self._own) + mine * self._own  # (A, N, A * act_dim)
-        x = batch.obs.unsqueeze(0).expand(self.spec.n_agents, -1, -1)
-        return torch.cat([x, joint], dim=-1)
+        return batch.obs, replay * (1.0 - self._own) + mine * self._own
+
+    def with_own_actions(self, batch: Batch, own: torch.Tensor) -> torch.Tensor:
+        """:meth:`own_action_inputs` concatenated, (A, N, D + A * act_dim)."""
+        obs, joint = self.own_action_inputs(batch, own)
+        return torch.cat([obs.unsqueeze(0).expand(self.spec.n_agents, -1, -1), joint], dim=-1)
 
     def actor_loss(self, batch: Batch) -> torch.Tensor:
         """Per-agent -Q_i with agent i's action from its policy, the others from the replay."""
         mu, pre = self.policy(batch.obs)  # (A, N, act_dim)
-        q = self.q_for_actor(self.with_own_actions(batch, mu))
+        q = self.q_for_actor(self.own_action_inputs(batch, mu))
         return -q.mean(dim=-1) + self.config.actor_reg * pre.pow(2).mean(dim=(1, 2))
 
-    def q_for_actor(self, critic_in: torch.Tensor) -> torch.Tensor:
-        """Q_i used by agent i's actor loss, (A, N)."""
+    def q_for_actor(self, critic_in: torch.Tensor | SplitInput) -> torch.Tensor:
+        """Q_i used by agent i's actor loss, (A, N), from inputs (A, N, in) or split."""
         return self.critic(critic_in).squeeze(-1)
 
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:

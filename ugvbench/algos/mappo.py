@@ -52,7 +52,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from ugvbench.algos.base import EnvSpec, Learner, UpdateRecord
-from ugvbench.algos.core import StackedMLP, clip_grad_norm_per_net, masked_mean
+from ugvbench.algos.core import StackedMLP, adam, clip_grad_norm_per_net, masked_mean
 from ugvbench.algos.core.rollout import Rollout, RolloutBuffer, gae
 from ugvbench.algos.core.value_norm import ValueNorm
 
@@ -174,8 +174,8 @@ class MAPPO(Learner):
         gaussian = [] if c.discrete_actions else [self.log_std]
         self.actor_params = [*self.actor.parameters(), *gaussian]
         self.critic_params = list(self.critic.parameters())
-        self.actor_opt = torch.optim.Adam(self.actor_params, lr=c.actor_lr, eps=c.adam_eps)
-        self.critic_opt = torch.optim.Adam(self.critic_params, lr=c.critic_lr, eps=c.adam_eps)
+        self.actor_opt = adam(self.actor_params, lr=c.actor_lr, eps=c.adam_eps)
+        self.critic_opt = adam(self.critic_params, lr=c.critic_lr, eps=c.adam_eps)
         self.value_norm = ValueNorm(a, c.value_norm_beta)
         self.rollout = RolloutBuffer()
         self.sample_gen = torch.Generator().manual_seed(int(self.rng.integers(2**63)))

@@ -41,7 +41,7 @@ import torch
 import torch.nn.functional as F
 
 from ugvbench.algos.base import EnvSpec
-from ugvbench.algos.core import Batch, agent_rewards, set_lr, twin_min
+from ugvbench.algos.core import Batch, SplitInput, adam, agent_rewards, set_lr, twin_min
 from ugvbench.algos.maddpg import MADDPG, ActorCriticConfig
 
 __all__ = ["LOG_STD_MAX", "LOG_STD_MIN", "MASAC", "MASACConfig", "tanh_gaussian_log_prob"]
@@ -110,7 +110,7 @@ class MASAC(MADDPG):
         # one log_alpha per agent; Adam is elementwise, so one optimiser over the vector is the
         # same as one per agent
         self.log_alpha = torch.full((a,), math.log(c.init_alpha), requires_grad=True)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=c.alpha_lr)
+        self.alpha_opt = adam([self.log_alpha], lr=c.alpha_lr)
         self.target_entropy = -float(d) if c.target_entropy is None else c.target_entropy
         self.sample_gen = torch.Generator().manual_seed(int(self.rng.integers(2**63)))
 
@@ -174,13 +174,18 @@ class MASAC(MADDPG):
         """Per agent, mean(alpha_i log pi_i - min_k Q^k_i) with agent i's action resampled from
         its policy and the others' from the replay, (A,)."""
         action, logp = self.sample(batch.obs)  # (A, N, act_dim), (A, N)
-        q = self.q_for_actor(self.with_own_actions(batch, action))
+        q = self.q_for_actor(self.own_action_inputs(batch, action))
         return (self.alpha[:, None] * logp - q).mean(dim=-1)
 
-    def q_for_actor(self, critic_in: torch.Tensor) -> torch.Tensor:
-        """min(Q^1_i, Q^2_i) for agent i's actor loss, (A, N)."""
-        q = self.critic(critic_in.repeat(2, 1, 1)).squeeze(-1)  # (2A, N)
-        return twin_min(q)
+    def q_for_actor(self, critic_in: torch.Tensor | SplitInput) -> torch.Tensor:
+        """min(Q^1_i, Q^2_i) for agent i's actor loss, (A, N), from inputs (A, N, in) or split
+        (agent i's input goes to both of its critics)."""
+        if isinstance(critic_in, tuple):
+            shared, own = critic_in
+            q = self.critic((shared, own.repeat(2, 1, 1)))
+        else:
+            q = self.critic(critic_in.repeat(2, 1, 1))
+        return twin_min(q.squeeze(-1))  # from (2A, N)
 
     def alpha_step(self, batch: Batch) -> torch.Tensor:
         """One Adam step of every agent's log_alpha on L_alpha; returns L_alpha, (A,)."""

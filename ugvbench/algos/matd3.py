@@ -26,7 +26,7 @@ from typing import ClassVar
 
 import torch
 
-from ugvbench.algos.core import Batch, agent_rewards, twin_min
+from ugvbench.algos.core import Batch, SplitInput, agent_rewards, twin_min
 from ugvbench.algos.maddpg import MADDPG, MADDPGConfig
 from ugvbench.algos.td3 import TD3Updates
 
@@ -83,6 +83,6 @@ class MATD3(TD3Updates, MADDPG):
         q = q.view(2, self.spec.n_agents, -1)
         return (q - y).pow(2).mean(dim=-1).T
 
-    def q_for_actor(self, critic_in: torch.Tensor) -> torch.Tensor:
+    def q_for_actor(self, critic_in: torch.Tensor | SplitInput) -> torch.Tensor:
         """Q^1_i for agent i's actor loss, (A, N): only the first twin of each agent is run."""
         return self.critic(critic_in, nets=slice(0, self.spec.n_agents)).squeeze(-1)

@@ -59,7 +59,7 @@ import torch
 import torch.nn.functional as F
 
 from ugvbench.algos.base import EnvSpec, OffPolicyLearner
-from ugvbench.algos.core import Batch, ReplayBuffer, StackedMLP
+from ugvbench.algos.core import Batch, ReplayBuffer, StackedMLP, adam
 from ugvbench.algos.core.mixers import QMixer
 
 __all__ = ["MQMIX", "MQMIXConfig", "double_mellowmax", "mellowmax", "mellowmax_policy"]
@@ -180,7 +180,7 @@ class MQMIX(OffPolicyLearner):
         self.agent_target = copy.deepcopy(self.agent).requires_grad_(False)
         self.mixer_target = copy.deepcopy(self.mixer).requires_grad_(False)
         self.params = [*self.agent.parameters(), *self.mixer.parameters()]
-        self.opt = torch.optim.Adam(self.params, lr=c.lr)
+        self.opt = adam(self.params, lr=c.lr)
 
     def make_buffer(self) -> ReplayBuffer:
         """A transition replay whose action slot holds the move index."""

@@ -58,3 +58,42 @@ def test_shared_input_is_broadcast_to_every_network():
     net = StackedMLP(3, 6, 1)
     x = torch.randn(4, 6)
     torch.testing.assert_close(net(x), net(x.unsqueeze(0).expand(3, -1, -1)))
+
+
+def test_a_single_output_equals_separate_mlps_forward_and_backward():
+    """A one-output layer (a critic's value) is a multiply and a sum, not a matmul: the same
+    values and the same gradients as nn.Linear, inputs included."""
+    torch.manual_seed(2)
+    net = StackedMLP(2, 7, 1, hidden=16, layers=2)
+    x = torch.randn(2, 9, 7, requires_grad=True)
+    net(x).sum().backward()
+    for i in range(2):
+        xi = x[i].detach().clone().requires_grad_(True)
+        ref = _separate(net, i, 7)
+        torch.testing.assert_close(net(x)[i], ref(xi))
+        ref(xi).sum().backward()
+        torch.testing.assert_close(x.grad[i], xi.grad)
+        last = [m for m in ref if isinstance(m, nn.Linear)][-1]
+        torch.testing.assert_close(net.net[-1].weight.grad[i, :, 0], last.weight.grad[0])
+        torch.testing.assert_close(net.net[-1].bias.grad[i, 0], last.bias.grad)
+
+
+def test_a_split_input_equals_its_concatenation_and_forms_no_gradient_for_the_shared_part():
+    torch.manual_seed(3)
+    net = StackedMLP(3, 10, 1, hidden=8, layers=2)
+    shared, own = torch.randn(5, 6), torch.randn(3, 5, 4, requires_grad=True)
+    whole = torch.cat([shared.unsqueeze(0).expand(3, -1, -1), own], dim=-1)
+    torch.testing.assert_close(net((shared, own)), net(whole))
+    (g_split,) = torch.autograd.grad(net((shared, own)).sum(), own)
+    (g_whole,) = torch.autograd.grad(net(whole).sum(), own)
+    torch.testing.assert_close(g_split, g_whole)
+    first = slice(0, 2)  # a slice of the stack (each agent's first twin critic)
+    torch.testing.assert_close(net((shared, own[first]), nets=first), net(whole[first], first))
+
+
+def test_in_place_relus_keep_every_gradient_exact():
+    torch.manual_seed(4)
+    net = StackedMLP(2, 5, 3, hidden=6, layers=3).double()
+    x = torch.randn(2, 4, 5, dtype=torch.float64, requires_grad=True)
+    params = (x, *net.parameters())
+    assert torch.autograd.gradcheck(lambda x, *p: net(x), params)

@@ -10,6 +10,7 @@ import torch
 from ugvbench.algos.core import (
     ReplayBuffer,
     StackedMLP,
+    adam,
     clip_grad_norm_per_net,
     gaussian_explore,
     masked_mean,
@@ -94,3 +95,19 @@ def test_masked_mean_over_samples_and_without_a_mask() -> None:
 def test_twin_min_pairs_each_agents_two_critics() -> None:
     q = torch.tensor([[1.0, 5.0], [2.0, 0.0], [3.0, 4.0], [0.5, 7.0]])  # Q1 of 2 agents, then Q2
     torch.testing.assert_close(twin_min(q), torch.tensor([[1.0, 4.0], [0.5, 0.0]]))
+
+
+def test_the_fused_adam_steps_as_adam_does():
+    torch.manual_seed(5)
+    a = [torch.nn.Parameter(torch.randn(3, 4, 2)), torch.nn.Parameter(torch.randn(3, 1, 2))]
+    b = [torch.nn.Parameter(p.detach().clone()) for p in a]
+    fused, plain = adam(a, lr=1e-2), torch.optim.Adam(b, lr=1e-2)
+    assert fused.defaults["fused"] and not plain.defaults["fused"]
+    for _ in range(50):
+        for pa, pb in zip(a, b, strict=True):
+            g = torch.randn_like(pa)
+            pa.grad, pb.grad = g.clone(), g.clone()
+        fused.step()
+        plain.step()
+    for pa, pb in zip(a, b, strict=True):
+        torch.testing.assert_close(pa, pb, rtol=1e-5, atol=1e-6)

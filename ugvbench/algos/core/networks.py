@@ -16,7 +16,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-__all__ = ["StackedLinear", "StackedMLP", "per_network"]
+__all__ = ["SplitInput", "StackedLinear", "StackedMLP", "per_network"]
 
 
 def per_network(x: torch.Tensor, n: int, nets: slice | None = None) -> torch.Tensor:
@@ -55,10 +55,22 @@ class StackedLinear(nn.Module):
                 self.bias[i].uniform_(-bound, bound)
 
     def forward(self, x: torch.Tensor, nets: slice | None = None) -> torch.Tensor:
-        """(n, N, in) -> (n, N, out); with ``nets``, only those networks (x holds their inputs)."""
-        if nets is None:
-            return torch.baddbmm(self.bias, x, self.weight)
-        return torch.baddbmm(self.bias[nets], x, self.weight[nets])
+        """(n, N, in) -> (n, N, out); with ``nets``, only those networks (x holds their inputs).
+
+        A single output (a critic's value) is a multiply and a sum over the inputs: torch's
+        batched matmul takes a slow path for one column, about three times slower forward and
+        backward at a minibatch of 512.
+        """
+        w = self.weight if nets is None else self.weight[nets]
+        b = self.bias if nets is None else self.bias[nets]
+        if w.shape[-1] == 1:
+            return (x * w.transpose(1, 2)).sum(dim=-1, keepdim=True) + b
+        return torch.baddbmm(b, x, w)
+
+
+#: An input given in two parts: (shared (N, s), own (k, N, in - s)); each network's input is
+#: ``[shared, own[i]]`` along the features (:meth:`StackedMLP.forward`).
+SplitInput = tuple[torch.Tensor, torch.Tensor]
 
 
 class StackedMLP(nn.Module):
@@ -84,14 +96,26 @@ class StackedMLP(nn.Module):
         )
         self.n = n
 
-    def forward(self, x: torch.Tensor, nets: slice | None = None) -> torch.Tensor:
+    def forward(self, x: torch.Tensor | SplitInput, nets: slice | None = None) -> torch.Tensor:
         """(n, N, in) -> (n, N, out); an input (N, in) is shared by all the networks evaluated.
 
         ``nets`` evaluates only a slice of the stack (e.g. each agent's first twin critic).
+        ``x`` may be a :data:`SplitInput` ``(shared, own)``: the first layer then multiplies the
+        shared part once per network, without building the concatenated input, and no
+        gradient is formed for it (a critic's observations in an actor loss, where only the
+        own part, the actions, carries one).
         """
-        x = per_network(x, self.n, nets)
-        for i, layer in enumerate(self.net):
-            x = layer(x, nets)
-            if i < len(self.net) - 1:
-                x = torch.relu(x)
+        first, rest = self.net[0], self.net[1:]
+        if isinstance(x, tuple):
+            shared, own = x
+            s = shared.shape[-1]
+            w = first.weight if nets is None else first.weight[nets]
+            b = first.bias if nets is None else first.bias[nets]
+            h = torch.baddbmm(b, per_network(shared, self.n, nets), w[:, :s])
+            x = torch.baddbmm(h, own, w[:, s:])
+        else:
+            x = first(per_network(x, self.n, nets), nets)
+        for layer in rest:
+            # in place: a linear layer's backward needs its inputs, not its output
+            x = layer(torch.relu_(x), nets)
         return x

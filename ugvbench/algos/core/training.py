@@ -10,6 +10,7 @@ import torch
 from torch import nn
 
 __all__ = [
+    "adam",
     "agent_rewards",
     "clip_grad_norm_per_net",
     "gaussian_explore",
@@ -70,6 +71,13 @@ def clip_grad_norm_per_net(params: Iterable[nn.Parameter], max_norm: float) -> t
     for g in grads:
         g.mul_(scale.view(-1, *([1] * (g.dim() - 1))))
     return norms
+
+
+def adam(params: Iterable[nn.Parameter], **kwargs: float) -> torch.optim.Adam:
+    """``torch.optim.Adam`` with its fused kernel: one pass over all the parameters per step
+    instead of a dozen small operations per tensor (about 3x faster for a stack of
+    networks); the update is Adam's, to float rounding."""
+    return torch.optim.Adam(params, fused=True, **kwargs)
 
 
 def set_lr(optimizer: torch.optim.Optimizer, lr: float) -> None:
