@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Annotated, Any, NoReturn
 
@@ -346,6 +347,13 @@ AlgosOpt = Annotated[
 ]
 EpisodesOpt = Annotated[int | None, typer.Option("--episodes", help="Episodes per run.")]
 ResultsOpt = Annotated[Path, typer.Option("--results", help="The results store.")]
+TimingsOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--timings",
+        help="A calibration file (default: $UGVBENCH_TIMINGS, else this user's cache).",
+    ),
+]
 
 
 def _planned(
@@ -405,26 +413,39 @@ def plan(
     algorithms: AlgosOpt = None,
     episodes: EpisodesOpt = None,
     results: ResultsOpt = Path("results"),
+    workers: Annotated[
+        int | None, typer.Option(help="Parallel runs to price the wall time for (default: cores).")
+    ] = None,
+    timings: TimingsOpt = None,
 ) -> None:
-    """The run matrix, what is already stored, and the estimated CPU time."""
+    """The run matrix, what is already stored, and the estimated CPU and wall time."""
     from ugvbench.env.pz_batch import is_pettingzoo_scenario
-    from ugvbench.experiment.cost import TimingsError, estimate_seconds, load_timings
+    from ugvbench.experiment.cost import (
+        SHIPPED,
+        TimingsError,
+        estimate_seconds,
+        load_timings,
+        longest_first,
+        wall_seconds,
+    )
     from ugvbench.experiment.spec import ignored_overrides
     from ugvbench.experiment.store import ExperimentStore, StoreError
     from ugvbench.experiment.sweep import classify
 
+    if workers is not None and workers < 1:
+        raise typer.BadParameter("must be at least 1", param_hint="--workers")
     spec, runs = _planned(experiment, scale, seeds, algorithms, episodes)
     store = ExperimentStore(results, spec.name)
     try:
         store.check_schema()
-        timings = load_timings()
+        timings = load_timings(timings)
     except (StoreError, TimingsError) as err:
         _fail(err)
     status = classify(runs, store)
     table = Table(title=f"{spec.name} at {scale} scale")
     for col in ("variant", "algorithm", "seed", "episodes", "run id", "status", "est. CPU"):
         table.add_column(col)
-    todo_s = 0.0
+    todo: list[Any] = []
     unmeasured: set[str] = set()
     other_envs: set[str] = set()
     without = 0  # runs with no estimate
@@ -437,7 +458,7 @@ def plan(
             else:
                 unmeasured.add(r.algorithm)
         elif status[r.run_id] != "complete":
-            todo_s += est
+            todo.append(r)
         if table.row_count < PLAN_ROWS:
             table.add_row(
                 r.variant,
@@ -453,11 +474,29 @@ def plan(
         console.print(f"(the first {PLAN_ROWS} of {len(runs):,} runs shown)")
     done = sum(s == "complete" for s in status.values())
     summary = f"{len(runs)} runs: {done} complete"
+    n = workers or os.cpu_count() or 1
     if without < len(runs):
-        summary += f"; still to run about {todo_s / 60:.1f} CPU-minutes"
+        seconds = [estimate_seconds(r, timings) or 0.0 for r in longest_first(todo, timings)]
+        summary += (
+            f"; still to run about {sum(seconds) / 60:.1f} CPU-minutes, "
+            f"{wall_seconds(seconds, n) / 60:.1f} minutes of wall time on {n} worker(s)"
+        )
     if without:
         summary += f"; {without} run(s) without an estimate"
-    console.print(summary)
+    console.print(summary, soft_wrap=True)
+    used = sorted(
+        {timings["sources"][r.algorithm] for r in runs if r.algorithm in timings["sources"]}
+    )
+    for source in used:
+        m = timings["machines"].get(source, {})
+        where = f"measured on {m.get('cpu', 'an unnamed machine')}" if m else "measured elsewhere"
+        shipped = (
+            " (shipped with ugvbench; calibrate this machine with "
+            "`ugvbench bench train --all --save`)"
+            if source == str(SHIPPED)
+            else ""
+        )
+        console.print(f"timings: {source}, {where}{shipped}", soft_wrap=True)
     for key, lacking in ignored_overrides(spec, scale).items():
         console.print(
             f"[yellow]override not applied[/]: algo_overrides.{key} is no setting of "
@@ -649,49 +688,119 @@ def report(
 @bench_app.command("train")
 def bench_train(
     algorithm: Annotated[
-        list[str], typer.Option("--algorithm", "-a", help="Methods to time (repeat).")
-    ] = ["maddpg"],  # noqa: B006 - typer reads the default
+        list[str] | None, typer.Option("--algorithm", "-a", help="Methods to time (repeat).")
+    ] = None,
+    all_methods: Annotated[bool, typer.Option("--all", help="Time every method.")] = False,
     episodes: Annotated[
-        int, typer.Option(help="Episodes timed (a tenth of the paper's).", min=1)
-    ] = 6000,
-    num_envs: Annotated[int, typer.Option(help="Environments stepped together.", min=1)] = 64,
+        int, typer.Option(help="Episodes of the first timed run (the second has a quarter).")
+    ] = 4000,
+    num_envs: Annotated[int, typer.Option(help="Environments stepped together.", min=4)] = 64,
+    workers: Annotated[
+        int | None, typer.Option(help="Cores for the whole paper's wall time (default: all).")
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
     save: Annotated[
-        bool,
-        typer.Option(help="Record the per-step and per-episode times for `ugvbench plan`."),
+        bool, typer.Option(help="Record the fitted costs in this machine's calibration file.")
     ] = False,
+    timings: TimingsOpt = None,
 ) -> None:
-    """Time training on main at the paper's cadence, split by phase, and project 60,000 episodes."""
-    from ugvbench.bench.train_bench import run_train_bench
-    from ugvbench.experiment.cost import TIMINGS, TimingsError, save_timing
+    """Time training on main per method, fit its costs, project its paper-scale run and the
+    whole paper (on 1 and --workers cores)."""
+    from ugvbench.bench.train_bench import all_methods as every
+    from ugvbench.bench.train_bench import paper_projection, run_train_bench
+    from ugvbench.experiment.cost import TimingsError, load_timings, save_timing, timings_path
 
+    if workers is not None and workers < 1:
+        raise typer.BadParameter("must be at least 1", param_hint="--workers")
+    names = every() if all_methods else (algorithm or ["maddpg"])
+    path = timings if timings is not None else timings_path()
     try:
         results = []
-        for a in algorithm:
+        for a in names:
             results.append(run_train_bench(a, episodes=episodes, num_envs=num_envs))
             if save:
-                save_timing(results[-1].timing(), a)
+                save_timing(results[-1].timing(), a, path)
+        measured = {r.algorithm: r.costs for r in results}
+        base = load_timings(timings)["methods"]
     except (ValueError, TimingsError) as err:
         _fail(err)
-    if save and not as_json:
-        console.print(f"recorded {', '.join(algorithm)} in {TIMINGS}", soft_wrap=True)
+    n = workers or os.cpu_count() or 1
+    paper = paper_projection({"methods": {**base, **measured}}, n)
     if as_json:
-        typer.echo(json.dumps({r.algorithm: r.to_json() for r in results}))
+        out = {
+            "methods": {
+                r.algorithm: {
+                    "projected_s": r.projected_full_s,
+                    "split_s": r.projected,
+                    **r.to_json(),
+                }
+                for r in results
+            },
+            "paper": paper,
+        }
+        typer.echo(json.dumps(out))
         return
-    table = Table(title=f"Training time on main, {episodes:,} episodes, one thread")
-    for col in ("method", "env s", "act s", "update s", "total s", "updates", "projected 60k"):
+    if save:
+        console.print(f"recorded {', '.join(names)} in {path}", soft_wrap=True)
+    table = Table(title=f"Training on main, {episodes:,} episodes timed, one thread")
+    cols = ("method", "timed s", "updates", "env", "act", "other", "updates s", "eval", "paper run")
+    for col in cols:
         table.add_column(col, justify="right")
     for r in results:
+        p = r.projected
         table.add_row(
             r.algorithm,
-            f"{r.env_s:.1f}",
-            f"{r.act_s:.1f}",
-            f"{r.update_s:.1f}",
             f"{r.total_s:.1f}",
             str(r.updates),
-            f"{r.projected_full_s / 60:.1f} min",
+            *(f"{p[k]:.0f}" for k in ("env", "act", "other", "update", "eval")),
+            f"{r.projected_full_s:.0f} s",
         )
     console.print(table)
+    console.print("env .. eval: the paper-scale run's projected seconds by component")
+    wall = paper["wall_s"]
+    line = (
+        f"the whole paper ({paper['priced']} of {paper['runs']} runs priced): "
+        f"{paper['cpu_s'] / 3600:.1f} CPU-hours; wall {wall['1'] / 3600:.1f} h on 1 core, "
+        f"{wall[str(n)] / 3600:.1f} h on {n}"
+    )
+    if paper["unpriced"]:
+        line += f"; not measured: {', '.join(paper['unpriced'])}"
+    console.print(line, soft_wrap=True)
+
+
+@bench_app.command("plan")
+def bench_plan(
+    experiment: Annotated[str, typer.Argument(help="A spec name in experiments/ or a TOML path.")],
+    scale: ScaleOpt = "small",
+    algorithms: AlgosOpt = None,
+    episodes: EpisodesOpt = None,
+    timings: TimingsOpt = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """Set `ugvbench plan`'s estimate against the measured time of one run per method."""
+    from ugvbench.bench.plan_bench import run_plan_bench
+    from ugvbench.experiment.cost import TimingsError, load_timings
+
+    _planned(experiment, scale, 1, algorithms, episodes)  # spec and option errors first
+    try:
+        checks = run_plan_bench(experiment, load_timings(timings), scale, episodes, algorithms)
+    except TimingsError as err:
+        _fail(err)
+    if as_json:
+        typer.echo(json.dumps({c.algorithm: c.to_json() for c in checks}))
+        return
+    table = Table(title=f"plan's estimates against the runs, {experiment} at {scale} scale")
+    for col in ("method", "episodes", "estimated s", "measured s", "estimate / measured"):
+        table.add_column(col, justify="right")
+    for c in checks:
+        est = "-" if c.estimate_s is None else f"{c.estimate_s:.1f}"
+        ratio = "-" if c.ratio is None else f"{c.ratio:.2f}"
+        table.add_row(c.algorithm, f"{c.episodes:,}", est, f"{c.measured_s:.1f}", ratio)
+    console.print(table)
+    ratios = [c.ratio for c in checks if c.ratio is not None]
+    if ratios:
+        worst = max(ratios, key=lambda r: abs(r - 1.0))
+        console.print(f"worst estimate/measured: {worst:.2f} (1.00 is exact)")
 
 
 def main() -> None:  # pragma: no cover - console entry point

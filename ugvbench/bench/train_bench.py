@@ -1,35 +1,71 @@
-"""``ugvbench bench train``: time a tenth of a paper-scale run and project the full run.
+"""``ugvbench bench train``: time each method's training on this machine, fit its costs, and
+project the paper-scale runs.
 
-A paper-scale run is 60,000 episodes of ``main`` at the paper's cadence (one gradient step per
-agent every 100 transitions, learning from 12,800 transitions on). The benchmark trains the
-first 6,000 episodes on one thread, splits the time into environment steps, action selection
-and updates, and projects the full run: environment and action time scale with episodes,
-update time with the number of gradient steps the learner's cadence gives for 60,000 episodes
-(:meth:`~ugvbench.algos.base.Learner.planned_updates`; off-policy: 1,373 in the first 6,000
-episodes, 14,873 in 60,000). :meth:`TrainBenchResult.timing` is what ``--save`` records for
-``ugvbench plan``'s estimates (:mod:`ugvbench.experiment.cost`).
+Each method trains twice on ``main``, on one thread, with its paper-scale config: ``episodes``
+with ``num_envs`` environments stepped together, then a quarter of them with a quarter of the
+environments and half the minibatch (off-policy methods; an on-policy minibatch is a share of
+the rollout, so it shrinks with the environments). The runs' time, split into environment
+steps, acting, the rest of the loop, gradient steps and evaluation, gives two points of each
+per-step cost, through which :func:`ugvbench.experiment.cost.fit_timing` draws a line
+(a fixed part and a part per environment or sample). Those costs price any planned run
+(:func:`ugvbench.experiment.cost.estimate`): the paper-scale run of each method (60,000
+episodes of ``main``), and the whole paper (the runs of every spec with paper figures, at the
+paper scale) on one core and on ``workers``. ``--save`` records the costs in this machine's
+calibration file, which ``ugvbench plan`` and the sweep's order read.
 """
 
 from __future__ import annotations
 
+import os
 import platform
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-from ugvbench.algos.registry import get, make_config
+import numpy as np
+import torch
+
+from ugvbench.algos.registry import ALGORITHMS, get, make_config
 from ugvbench.env import scenario_config
-from ugvbench.experiment.cost import minibatch
+from ugvbench.experiment.cost import (
+    estimate,
+    fit_timing,
+    longest_first,
+    minibatch,
+    wall_seconds,
+)
 from ugvbench.experiment.runner import RunConfig, run
+from ugvbench.experiment.spec import PlannedRun, experiment_names, load_spec, plan_runs
 
-__all__ = ["TrainBenchResult", "run_train_bench"]
+__all__ = ["TrainBenchResult", "machine", "paper_projection", "run_train_bench"]
 
-PAPER_EPISODES = 60_000
+#: The experiment whose paper-scale run of each method is projected.
+REFERENCE = "main-comparison"
+
+
+def machine() -> dict[str, str]:
+    """What the timings were measured on: the CPU model, cores, Python, numpy and torch."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(
+                (ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), cpu
+            )
+    except OSError:
+        pass
+    return {
+        "cpu": cpu,
+        "cores": str(os.cpu_count()),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "torch": torch.__version__,
+    }
 
 
 @dataclass
 class TrainBenchResult:
-    """Seconds measured for ``episodes`` and projected for the paper's 60,000."""
+    """What one method's two timed runs measured, the costs fitted, and the projection of its
+    paper-scale run (seconds by component: env, act, other, update, eval)."""
 
     algorithm: str
     episodes: int
@@ -39,71 +75,156 @@ class TrainBenchResult:
     update_s: float
     total_s: float
     updates: int
+    points: list[dict[str, float]]
+    costs: dict[str, list[float]]
+    projected: dict[str, float]
     projected_full_s: float
     projected_updates: int
-    batch: float = 0.0  # what a gradient step's cost scales with (cost.minibatch)
+    measured: str = field(default_factory=lambda: datetime.now(UTC).date().isoformat())
 
     def to_json(self) -> dict:
         """A JSON-ready dict."""
         return asdict(self)
 
     def timing(self) -> dict[str, Any]:
-        """The entry ``--save`` writes for ``ugvbench plan``: seconds per gradient step (the
-        learning time, replay writes included, over the steps taken) and per episode
-        (environment, acting and the rest), the minibatch, and where it was measured. A run that
-        took no gradient step cannot price one (ValueError), unless its method never trains (a
-        reference policy: its steps cost nothing)."""
-        if not self.updates and get(self.algorithm).learner.trains:
+        """The calibration entry ``--save`` writes: the fitted costs, the measured points, and
+        where and when. A method that trains but took no gradient step in a run cannot price
+        one (ValueError)."""
+        if get(self.algorithm).learner.trains and any(p["updates"] == 0 for p in self.points):
             raise ValueError(
-                f"bench train: {self.algorithm} took no gradient step in {self.episodes} "
-                "episodes, so no step time can be saved; use more --episodes (learning starts "
-                "after 512 at the paper's cadence)"
+                f"bench train: {self.algorithm} took no gradient step in one of its runs "
+                f"({self.episodes} and {self.episodes // 4} episodes), so no step time can be "
+                "saved; use more --episodes (learning starts after 512 at the paper's cadence)"
             )
-        other = self.total_s - self.update_s
         return {
-            "update_s": self.update_s / self.updates if self.updates else 0.0,
-            "episode_s": other / self.episodes,
-            "batch": self.batch,
-            "episodes": self.episodes,
-            "num_envs": self.num_envs,
-            "updates": self.updates,
-            "measured": datetime.now(UTC).date().isoformat(),
-            "machine": platform.processor() or platform.machine(),
+            **self.costs,
+            "points": self.points,
+            "measured": self.measured,
+            "machine": machine(),
         }
 
 
-def run_train_bench(
-    algorithm: str = "maddpg", episodes: int = 6_000, num_envs: int = 64, seed: int = 0
-) -> TrainBenchResult:
-    """Train ``episodes`` of ``main`` with the method's paper-scale config; project 60,000."""
-    entry = get(algorithm)  # a clear error for an unknown method
-    cfg = RunConfig(
-        algorithm=algorithm,
-        episodes=episodes,
-        num_envs=num_envs,
-        seed=seed,
-        eval_episodes=0,
-        threads=1,
-    )
+def _point(cfg: RunConfig) -> dict[str, float]:
+    """One timed run: each component's seconds per step and the size it steps."""
     result = run(cfg)
     t = result.timing
-    n_updates = int(result.updates["update"].nunique()) if len(result.updates) else 0
-    c, max_steps = make_config(algorithm), scenario_config(cfg.scenario).max_steps
-    full_updates = entry.learner.planned_updates(c, PAPER_EPISODES, num_envs, max_steps)
-    scale = PAPER_EPISODES / episodes
-    per_update = t["learn_s"] / n_updates if n_updates else 0.0
-    other = t["total_s"] - t["env_s"] - t["act_s"] - t["learn_s"]
-    projected = (t["env_s"] + t["act_s"] + other) * scale + per_update * full_updates
+    config = make_config(cfg.algorithm, **cfg.algo_overrides)
+    steps_per_episode = scenario_config(cfg.scenario).max_steps
+    batch_steps = -(-cfg.episodes // cfg.num_envs) * steps_per_episode
+    updates = int(result.updates["update"].nunique()) if len(result.updates) else 0
+    rounds = int(result.evals["eval_round"].nunique()) if len(result.evals) else 0
+    other = t["total_s"] - t["env_s"] - t["act_s"] - t["learn_s"] - t["eval_s"]
+    return {
+        "episodes": cfg.episodes,
+        "updates": updates,
+        "env_size": cfg.num_envs,
+        "env_s": t["env_s"] / batch_steps,
+        "act_size": cfg.num_envs,
+        "act_s": t["act_s"] / batch_steps,
+        "other_size": cfg.num_envs,
+        "other_s": max(other, 0.0) / batch_steps,
+        "update_size": minibatch(config, cfg.num_envs),
+        "update_s": t["learn_s"] / updates if updates else None,
+        "eval_size": cfg.eval_episodes,
+        "eval_s": t["eval_s"] / (rounds * steps_per_episode) if rounds else None,
+        "total_s": t["total_s"],
+        "learn_s": t["learn_s"],
+        "raw_env_s": t["env_s"],
+        "raw_act_s": t["act_s"],
+    }
+
+
+def run_train_bench(
+    algorithm: str = "maddpg", episodes: int = 4_000, num_envs: int = 64, seed: int = 0
+) -> TrainBenchResult:
+    """Time ``algorithm`` (two runs, see the module docstring), fit its costs, project its
+    paper-scale run."""
+    entry = get(algorithm)  # a clear error for an unknown method
+    if num_envs < 4 or episodes < 4:
+        raise ValueError(
+            f"bench train: --num-envs and --episodes must be at least 4 (the second run has a "
+            f"quarter of each); got {num_envs} and {episodes}"
+        )
+    config = make_config(algorithm)
+    half = {"batch_size": max(1, config.batch_size // 2)} if hasattr(config, "batch_size") else {}
+    base = {"algorithm": algorithm, "seed": seed, "threads": 1}
+    first = RunConfig(
+        **base, episodes=episodes, num_envs=num_envs, eval_every=episodes // 2, eval_episodes=20
+    )
+    second = RunConfig(
+        **base,
+        episodes=episodes // 4,
+        num_envs=num_envs // 4,
+        eval_every=episodes // 8,
+        eval_episodes=5,
+        algo_overrides=half,
+    )
+    points = [_point(first), _point(second)]
+    costs = fit_timing(points)
+    paper = _paper_run(algorithm)
+    projected = estimate(paper, {"methods": {algorithm: costs}})
+    assert projected is not None  # a CommNav run of a method just timed
+    c = paper.config
+    p = points[0]
     return TrainBenchResult(
         algorithm=algorithm,
         episodes=episodes,
         num_envs=num_envs,
-        env_s=t["env_s"],
-        act_s=t["act_s"],
-        update_s=t["learn_s"],
-        total_s=t["total_s"],
-        updates=n_updates,
-        projected_full_s=projected,
-        projected_updates=full_updates,
-        batch=minibatch(c, num_envs),
+        env_s=p["raw_env_s"],
+        act_s=p["raw_act_s"],
+        update_s=p["learn_s"],
+        total_s=p["total_s"],
+        updates=int(p["updates"]),
+        points=points,
+        costs=costs,
+        projected=dict(projected),
+        projected_full_s=projected.total,
+        projected_updates=entry.learner.planned_updates(
+            make_config(algorithm, **c.algo_overrides),
+            c.episodes,
+            c.num_envs,
+            scenario_config(c.scenario, **c.env_overrides).max_steps,
+        ),
     )
+
+
+def _paper_run(algorithm: str) -> PlannedRun:
+    """The reference experiment's paper-scale run of ``algorithm`` (seed 1), or its settings
+    with this method when the experiment does not hold it."""
+    runs = plan_runs(load_spec(REFERENCE), "paper", seeds=1)
+    by = {r.algorithm: r for r in runs}
+    if algorithm in by:
+        return by[algorithm]
+    r = next(iter(by.values()))
+    cfg = RunConfig(**{**asdict(r.config), "algorithm": algorithm, "algo_overrides": {}})
+    return PlannedRun(r.experiment, r.variant, algorithm, r.seed, cfg, r.run_id, r.scale)
+
+
+def paper_runs() -> list[PlannedRun]:
+    """Every run of the paper: each spec with paper figures, at the paper scale."""
+    runs: list[PlannedRun] = []
+    for name in experiment_names():
+        spec = load_spec(name)
+        if spec.paper_figures:
+            runs += plan_runs(spec, "paper")
+    return runs
+
+
+def paper_projection(timings: dict[str, Any], workers: int) -> dict[str, Any]:
+    """The whole paper's estimated seconds: CPU time, and wall time on 1 and ``workers``
+    cores (longest runs first); runs of methods without timings are counted, not priced."""
+    runs = longest_first(paper_runs(), timings)
+    costs = [estimate(r, timings) for r in runs]
+    priced = [c.total for c in costs if c is not None]
+    return {
+        "runs": len(runs),
+        "priced": len(priced),
+        "cpu_s": sum(priced),
+        "wall_s": {"1": wall_seconds(priced, 1), str(workers): wall_seconds(priced, workers)},
+        "unpriced": sorted({r.algorithm for r, c in zip(runs, costs, strict=True) if c is None}),
+    }
+
+
+def all_methods() -> list[str]:
+    """Every registered method, in the registry's order."""
+    return list(ALGORITHMS)

@@ -1,101 +1,249 @@
-"""CPU-time estimates of planned runs, for ``ugvbench plan``.
+"""CPU-time estimates of planned runs, for ``ugvbench plan`` and the sweep's order.
 
-A run's gradient steps come from its learner's cadence
-(:meth:`ugvbench.algos.base.Learner.planned_updates`, the same rule the learner trains by).
-The seconds per gradient step and per episode are data, not code: ``ugvbench bench train
---save`` measures them and writes :data:`TIMINGS` (with the machine and the date), which this
-module reads. A gradient step's time is scaled by the run's minibatch (``batch_size``; for
-on-policy methods, the rollout of ``num_envs`` episodes) against the one measured. An estimate,
-not a promise: machines differ by factors of two.
+A run's time is priced from its schedule (:func:`ugvbench.experiment.runner.batch_schedule`:
+batches of ``num_envs`` episodes, evaluations between them) and its learner's cadence
+(:meth:`ugvbench.algos.base.Learner.planned_updates`, the rule the learner trains by), with
+per-method costs linear in what each step handles:
+
+    run_s = sum over training batches of  T (env(b) + act(b) + other(b))   b: the batch's envs
+          + gradient steps x update(m)                                     m: :func:`minibatch`
+          + evaluation rounds x T x eval(n)                                n: eval_episodes
+
+with ``T`` the episode length and each cost ``c0 + c1 x size`` (a fixed part, the Python and
+kernel-launch overhead, and a part per environment or sample). The coefficients are data, not
+code: ``ugvbench bench train --save`` fits them on the user's machine from two timed runs of
+each method at two sizes (:func:`fit_timing`) and writes them to the calibration file
+(:func:`timings_path`: ``$UGVBENCH_TIMINGS``, else ``timings.json`` in the user's cache
+folder). Until a method is calibrated there, the timings shipped with ugvbench (measured on
+the maintainers' machine; :data:`SHIPPED`) are used, and ``plan`` says so. Other settings
+(hidden sizes, another scenario's entity counts) are not priced: an estimate, not a promise.
 """
 
 from __future__ import annotations
 
+import heapq
 import json
+import math
+import os
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
+
+import platformdirs
 
 from ugvbench.algos import registry
 from ugvbench.env import scenario_config
 from ugvbench.env.pz_batch import is_pettingzoo_scenario
+from ugvbench.experiment.runner import batch_schedule
 from ugvbench.experiment.spec import PlannedRun
 
 __all__ = [
-    "TIMINGS",
+    "COMPONENTS",
+    "FORMAT",
+    "SHIPPED",
+    "Estimate",
     "TimingsError",
+    "estimate",
     "estimate_seconds",
+    "fit_timing",
     "load_timings",
+    "longest_first",
     "minibatch",
     "save_timing",
+    "timings_path",
+    "wall_seconds",
 ]
 
-#: Per-method timings measured by ``ugvbench bench train --save`` (one thread).
-TIMINGS = Path(__file__).with_name("timings.json")
+#: The timings shipped with ugvbench, measured by its maintainers (used until the user's own).
+SHIPPED = Path(__file__).with_name("timings.json")
+#: The calibration file's format; files of another are refused with the command that remakes
+#: them.
+FORMAT = 2
+#: The per-step costs of a method, each ``[c0, c1]`` (seconds, seconds per unit of size):
+#: per training step of a batch (environment, acting, the rest of the loop: replay writes,
+#: metrics) by its environments, per gradient step by its minibatch, per evaluation step by its
+#: environments.
+COMPONENTS = ("env", "act", "other", "update", "eval")
 
 
 class TimingsError(ValueError):
-    """A timings file that cannot be used; the message names it."""
+    """A timings file that cannot be used; the message names it and the fix."""
 
 
-def load_timings(path: Path | None = None) -> dict[str, Any]:
-    """The timings file (default :data:`TIMINGS`): ``{"methods": {name: {"update_s",
-    "episode_s", "batch", ...}}}``."""
-    path = TIMINGS if path is None else path
-    if not path.exists():
-        return {"methods": {}}
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as err:
+def timings_path() -> Path:
+    """Where ``bench train --save`` writes and ``plan`` reads this machine's calibration:
+    ``$UGVBENCH_TIMINGS``, else ``timings.json`` in the user's cache folder (platformdirs)."""
+    env = os.environ.get("UGVBENCH_TIMINGS")
+    if env:
+        return Path(env)
+    return Path(platformdirs.user_cache_dir("ugvbench")) / "timings.json"
+
+
+def _check(data: Any, path: Path) -> dict[str, Any]:
+    fix = "rerun `ugvbench bench train --all --save`"
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise TimingsError(
-            f"{path}: unreadable timings ({err}); rerun `ugvbench bench train --save`"
-        ) from None
-    methods = data.get("methods") if isinstance(data, dict) else None
-    if not isinstance(methods, dict) or not all(
-        isinstance(m, dict)
-        and all(
-            isinstance(m.get(k), int | float) and m[k] >= 0
-            for k in ("update_s", "episode_s", "batch")
+            f"{path}: not a timings file of format {FORMAT} (an older ugvbench wrote it?); {fix}"
         )
-        for m in methods.values()
-    ):
-        raise TimingsError(
-            f"{path}: every method needs non-negative update_s, episode_s and batch; rerun "
-            "`ugvbench bench train --save`"
-        )
+    methods = data.get("methods")
+    if not isinstance(methods, dict):
+        raise TimingsError(f"{path}: no 'methods' table; {fix}")
+    for name, m in methods.items():
+        for k in COMPONENTS:
+            pair = m.get(k) if isinstance(m, dict) else None
+            if not (
+                isinstance(pair, list)
+                and len(pair) == 2
+                and all(isinstance(v, int | float) and math.isfinite(v) and v >= 0 for v in pair)
+            ):
+                raise TimingsError(
+                    f"{path}: methods.{name}.{k} must be two non-negative numbers [c0, c1]; {fix}"
+                )
     return data
 
 
-def save_timing(entry: dict[str, Any], method: str, path: Path | None = None) -> None:
-    """Record one method's measurement in the timings file (default :data:`TIMINGS`, in the
-    source tree: commit it); the other methods' are kept."""
-    path = TIMINGS if path is None else path
-    data = load_timings(path) if path.exists() else {"methods": {}}
+def _read(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise TimingsError(
+            f"{path}: unreadable timings ({err}); rerun `ugvbench bench train --all --save`"
+        ) from None
+    return _check(data, path)
+
+
+def load_timings(path: Path | None = None) -> dict[str, Any]:
+    """The timings to estimate with: ``{"methods": {name: {component: [c0, c1], ...}},
+    "sources": {name: path}}``. With ``path``, that file alone (absent: no methods). Otherwise
+    this machine's calibration (:func:`timings_path`) for the methods it holds, and the
+    shipped timings (:data:`SHIPPED`) for the others."""
+    files = [path] if path is not None else [timings_path(), SHIPPED]
+    methods: dict[str, Any] = {}
+    sources: dict[str, str] = {}
+    machines: dict[str, Any] = {}
+    for f in files:
+        if not f.exists():
+            continue
+        data = _read(f)
+        for name, m in data["methods"].items():
+            if name not in methods:
+                methods[name], sources[name] = m, str(f)
+        machines[str(f)] = data.get("machine", {})
+    return {"methods": methods, "sources": sources, "machines": machines}
+
+
+def save_timing(entry: dict[str, Any], method: str, path: Path | None = None) -> Path:
+    """Record one method's fitted costs in the calibration file (default :func:`timings_path`),
+    keeping the other methods'; returns the file."""
+    path = timings_path() if path is None else path
+    data = _read(path) if path.exists() else {"format": FORMAT, "methods": {}}
     data["methods"][method] = entry
     data["methods"] = dict(sorted(data["methods"].items()))
-    path.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    data["machine"] = entry.get("machine", data.get("machine", {}))
+    _check(data, path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    tmp.replace(path)
+    return path
+
+
+def fit_timing(points: Sequence[dict[str, float]]) -> dict[str, list[float]]:
+    """Each component's ``[c0, c1]`` from measured points: each point gives, per component,
+    ``<k>_size`` and ``<k>_s`` (seconds per step at that size). Two sizes give the line through
+    them; where noise made its slope negative (or with a single size) the cost is the mean, a
+    constant, and where it made the fixed part negative, the line through zero and the largest.
+    """
+    fitted: dict[str, list[float]] = {}
+    for k in COMPONENTS:
+        pts = [(p[f"{k}_size"], p[f"{k}_s"]) for p in points if p.get(f"{k}_s") is not None]
+        sizes = {x for x, _ in pts}
+        mean = sum(y for _, y in pts) / len(pts) if pts else 0.0
+        if len(sizes) < 2:
+            fitted[k] = [mean, 0.0]
+            continue
+        (x0, y0), (x1, y1) = min(pts), max(pts)
+        slope = (y1 - y0) / (x1 - x0)
+        if slope < 0:
+            fitted[k] = [mean, 0.0]
+        elif y0 - slope * x0 < 0:
+            fitted[k] = [0.0, y1 / x1]
+        else:
+            fitted[k] = [y0 - slope * x0, slope]
+    return fitted
 
 
 def minibatch(config: Any, num_envs: int) -> float:
-    """What one gradient step's cost scales with: the minibatch, or an on-policy rollout."""
+    """What one gradient step's cost scales with: the minibatch, or an on-policy rollout's
+    share (``num_envs`` episodes over ``num_mini_batch``)."""
     if hasattr(config, "batch_size"):
         return float(config.batch_size)
     return float(num_envs) / getattr(config, "num_mini_batch", 1)
 
 
-def estimate_seconds(run: PlannedRun, timings: dict[str, Any] | None = None) -> float | None:
-    """Estimated CPU seconds of one run; None when its method has not been measured, or for a
-    PettingZoo scenario (the timings are measured on CommNav's ``main``, whose environment
-    steps are batched; a PettingZoo environment's are a Python loop over its copies)."""
-    if is_pettingzoo_scenario(run.config.scenario):
+def _cost(pair: Sequence[float], size: float) -> float:
+    return pair[0] + pair[1] * size
+
+
+class Estimate(dict):
+    """Seconds of one run by component: ``env``, ``act``, ``other``, ``update``, ``eval``
+    (``total`` is their sum)."""
+
+    @property
+    def total(self) -> float:
+        """The run's estimated seconds."""
+        return sum(self.values())
+
+
+def estimate(run: PlannedRun, timings: dict[str, Any]) -> Estimate | None:
+    """The estimated seconds of one run by component (:class:`Estimate`); None when its
+    method is not in ``timings``, or for a PettingZoo scenario (the timings are measured on
+    CommNav, whose environments step as one array program; a PettingZoo environment's are a
+    Python loop over its copies)."""
+    c = run.config
+    if is_pettingzoo_scenario(c.scenario):
         return None
-    measured = (timings if timings is not None else load_timings())["methods"].get(run.algorithm)
-    if measured is None:
+    m = timings["methods"].get(run.algorithm)
+    if m is None:
         return None
     entry = registry.get(run.algorithm)
-    cfg = registry.make_config(run.algorithm, **run.config.algo_overrides)
-    c = run.config
-    max_steps = scenario_config(c.scenario, **c.env_overrides).max_steps
-    steps = entry.learner.planned_updates(cfg, c.episodes, c.num_envs, max_steps)
-    scale = minibatch(cfg, c.num_envs) / max(measured["batch"], 1e-12)
-    evals = (c.episodes // c.resolved_eval_every + 1) * c.eval_episodes
-    return (c.episodes + evals) * measured["episode_s"] + steps * measured["update_s"] * scale
+    cfg = registry.make_config(run.algorithm, **c.algo_overrides)
+    t = scenario_config(c.scenario, **c.env_overrides).max_steps
+    est = Estimate(env=0.0, act=0.0, other=0.0)
+    rounds = 1  # the evaluation before training
+    for b, evaluate in batch_schedule(c.episodes, c.num_envs, c.resolved_eval_every):
+        for k in ("env", "act", "other"):
+            est[k] += t * _cost(m[k], b)
+        rounds += evaluate
+    steps = entry.learner.planned_updates(cfg, c.episodes, c.num_envs, t)
+    est["update"] = steps * _cost(m["update"], minibatch(cfg, c.num_envs)) if steps else 0.0
+    evals = rounds * t * _cost(m["eval"], c.eval_episodes) if c.eval_episodes else 0.0
+    est["eval"] = evals
+    return est
+
+
+def estimate_seconds(run: PlannedRun, timings: dict[str, Any] | None = None) -> float | None:
+    """:func:`estimate`'s total (default timings: :func:`load_timings`)."""
+    est = estimate(run, timings if timings is not None else load_timings())
+    return None if est is None else est.total
+
+
+def longest_first(runs: Sequence[PlannedRun], timings: dict[str, Any] | None) -> list[PlannedRun]:
+    """The runs in the order a sweep dispatches them: the longest estimated first (a pool of
+    workers then ends on short runs), those without an estimate first of all, the plan's order
+    kept among equals."""
+    if timings is None:
+        return list(runs)
+    cost = [estimate_seconds(r, timings) for r in runs]
+    key = [math.inf if c is None else c for c in cost]
+    order = sorted(range(len(runs)), key=lambda i: -key[i])
+    return [runs[i] for i in order]
+
+
+def wall_seconds(seconds: Iterable[float], workers: int) -> float:
+    """Wall time of runs taking ``seconds`` each, in that order, on ``workers`` parallel
+    workers that each take the next run when free (the local pool's rule)."""
+    free = [0.0] * max(1, workers)
+    for s in seconds:
+        heapq.heappush(free, heapq.heappop(free) + s)
+    return max(free)

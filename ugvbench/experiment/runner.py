@@ -45,6 +45,7 @@ __all__ = [
     "DivergedError",
     "RunConfig",
     "RunResult",
+    "batch_schedule",
     "run",
 ]
 
@@ -248,6 +249,22 @@ def _check_record(record: UpdateRecord, episode: int) -> None:
             )
 
 
+def batch_schedule(episodes: int, num_envs: int, eval_every: int) -> list[tuple[int, bool]]:
+    """The training loop's schedule: each batch's number of episodes (``num_envs``, the last
+    one what is left) and whether an evaluation follows it (once ``eval_every`` more episodes
+    are done, and after the last batch; one more precedes the first). The cost model
+    (:mod:`ugvbench.experiment.cost`) prices runs from it."""
+    schedule, done, next_eval = [], 0, eval_every
+    while done < episodes:
+        b = min(num_envs, episodes - done)
+        done += b
+        evaluate = done >= next_eval or done == episodes
+        while next_eval <= done:
+            next_eval += eval_every
+        schedule.append((b, evaluate))
+    return schedule
+
+
 def run(
     cfg: RunConfig,
     progress: ProgressFn | None = None,
@@ -260,17 +277,14 @@ def run(
     torch.set_num_threads(cfg.threads)
     try:
         loop = _Loop(cfg, on_evaluate)
-        done, next_eval, round_ = 0, cfg.resolved_eval_every, 0
+        done, round_ = 0, 0
         loop.evaluate(0, round_)
-        while done < cfg.episodes:
-            b = min(cfg.num_envs, cfg.episodes - done)
+        for b, evaluate in batch_schedule(cfg.episodes, cfg.num_envs, cfg.resolved_eval_every):
             metrics = loop.train_batch(done, b)
             done += b
-            if done >= next_eval or done == cfg.episodes:
+            if evaluate:
                 round_ += 1
                 loop.evaluate(done, round_, record_paths=done == cfg.episodes)
-                while next_eval <= done:
-                    next_eval += cfg.resolved_eval_every
             if progress is not None:
                 progress(done, cfg.episodes, float(metrics["return"].mean()))
         timing = dict(loop.timing, total_s=time.perf_counter() - loop.start)

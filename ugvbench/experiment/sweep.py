@@ -5,7 +5,9 @@ hash its manifest records) is skipped; missing, failed, partial and changed ones
 and the sweep says which and why; ``force`` reruns everything, and a forced rerun that fails
 keeps the complete result stored before. The output folder must be writable before any run
 starts, and the store's lock keeps two sweeps off one folder. Progress: a rich display of
-runs done / running / failed with an ETA, and one episode bar per running run.
+runs done / running / failed with an ETA, and one episode bar per running run. Runs are
+dispatched longest first by their estimated time (:mod:`ugvbench.experiment.cost`), so that a
+pool of workers does not end on one long run.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
+from ugvbench.experiment.cost import TimingsError, load_timings, longest_first
 from ugvbench.experiment.dispatch import LocalPool, Outcome, RayPool
 from ugvbench.experiment.run_files import check_writable
 from ugvbench.experiment.spec import PlannedRun
@@ -102,9 +105,19 @@ def run_sweep(
             )
         if todo:
             pool = RayPool(ray_address) if backend == "ray" else LocalPool(workers)
-            _dispatch(todo, store, pool, console, report)
+            _dispatch(longest_first(todo, _timings(console)), store, pool, console, report)
     _say_summary(console, report)
     return report
+
+
+def _timings(console: Console) -> dict | None:
+    """The timings that order the runs (longest first), or None (the plan's order) when the
+    calibration file cannot be read, which is said."""
+    try:
+        return load_timings()
+    except TimingsError as err:
+        console.print(f"[yellow]runs in the plan's order[/]: {escape(str(err))}", soft_wrap=True)
+        return None
 
 
 #: Why a run of each stored status is run again.
