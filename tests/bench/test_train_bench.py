@@ -8,7 +8,14 @@ from typer.testing import CliRunner
 from tests.algos.learning import CadenceProbe
 from ugvbench.bench.train_bench import paper_projection, paper_runs, run_train_bench
 from ugvbench.cli import app
-from ugvbench.experiment.cost import COMPONENTS, SHIPPED, estimate_seconds, load_timings
+from ugvbench.experiment.cost import (
+    COMPONENTS,
+    SHIPPED,
+    estimate_seconds,
+    load_timings,
+    longest_first,
+    wall_seconds,
+)
 
 
 @pytest.mark.parametrize("episodes", [100, 512, 6000])
@@ -69,6 +76,11 @@ def test_the_whole_paper_is_every_run_of_the_specs_with_paper_figures():
     total = sum(estimate_seconds(r, timings) for r in runs)
     assert paper["cpu_s"] == pytest.approx(total) == paper["wall_s"]["1"]
     assert total / 2 <= paper["wall_s"]["2"] < total
+    per_experiment = 0.0  # one sweep after the other
+    for name in ("main-comparison", "generalisation-1", "generalisation-2", "mobile-vs-fixed-bs"):
+        mine = longest_first([r for r in runs if r.experiment == name], timings)
+        per_experiment += wall_seconds([estimate_seconds(r, timings) for r in mine], 2)
+    assert paper["wall_s"]["2"] == pytest.approx(per_experiment)
     partial = paper_projection({"methods": {"maddpg": timings["methods"]["maddpg"]}}, 2)
     assert "rmatd3" in partial["unpriced"] and partial["priced"] < partial["runs"]
 

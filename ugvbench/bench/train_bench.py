@@ -211,16 +211,23 @@ def paper_runs() -> list[PlannedRun]:
 
 
 def paper_projection(timings: dict[str, Any], workers: int) -> dict[str, Any]:
-    """The whole paper's estimated seconds: CPU time, and wall time on 1 and ``workers``
-    cores (longest runs first); runs of methods without timings are counted, not priced."""
-    runs = longest_first(paper_runs(), timings)
+    """The whole paper's estimated seconds: CPU time, and wall time on 1 and ``workers`` cores,
+    each experiment swept after the other as ``ugvbench run`` does (longest runs first within
+    each); runs of methods without timings are counted, not priced."""
+    runs = paper_runs()
     costs = [estimate(r, timings) for r in runs]
+    wall = {"1": 0.0, str(workers): 0.0}
+    for name in dict.fromkeys(r.experiment for r in runs):
+        mine = longest_first([r for r in runs if r.experiment == name], timings)
+        seconds = [e.total for e in (estimate(r, timings) for r in mine) if e is not None]
+        for n in (1, workers):
+            wall[str(n)] += wall_seconds(seconds, n)
     priced = [c.total for c in costs if c is not None]
     return {
         "runs": len(runs),
         "priced": len(priced),
         "cpu_s": sum(priced),
-        "wall_s": {"1": wall_seconds(priced, 1), str(workers): wall_seconds(priced, workers)},
+        "wall_s": wall,
         "unpriced": sorted({r.algorithm for r, c in zip(runs, costs, strict=True) if c is None}),
     }
 
