@@ -200,3 +200,93 @@ def test_step_protocol():
         core.step(np.zeros((1, 4, 2)))
     with pytest.raises(ValueError, match="num_envs"):
         CommNavCore(scenario_config("main"), num_envs=0)
+
+
+def _random_state(core: CommNavCore, seed: int) -> None:
+    """A random state with contacts and UGVs past the boundary band, and random fading."""
+    rng = np.random.default_rng(seed)
+    c, b = core.config, core.num_envs
+    pos = rng.uniform(-1.1, 1.1, (b, core.n_entities, 2))
+    vel = rng.uniform(-0.5, 0.5, (b, core.n_entities, 2))
+    fading = rng.exponential(1.0, (b, c.max_steps + 1, c.n_ugvs, c.n_cells))
+    core.set_state(pos, vel, rng.uniform(-0.9, 0.9, (b, c.n_targets, 2)), fading)
+
+
+@pytest.mark.parametrize("scenario", ["main", "generalisation-1"])
+def test_step_equals_the_spec_written_out(scenario):
+    """Observations (one gather), SIR (max, gather, contraction) and the reward terms (one
+    segmented sum) against SPEC 4-5 and eq. 1 written out per environment."""
+    cfg = scenario_config(scenario)
+    core = CommNavCore(cfg, num_envs=16)
+    _random_state(core, 1)
+    fading = core._fading.copy()
+    actions = np.random.default_rng(2).uniform(-1, 1, (16, core.n_agents, 2))
+    obs, reward, _, info = core.step(actions)
+    m, v, t = cfg.n_ugvs, cfg.n_vehicles, 1
+    radio = core.radio
+    for w in range(16):
+        pos, vel, tg = core.pos[w], core.vel[w], core.targets[w]
+        mean = radio.mean_power_mw(pos[:m], radio.site_positions(pos[m:v]))
+        sir = []
+        for u in range(m):
+            s = int(np.argmax(mean[u]))
+            p = mean[u] * fading[w, t, u]
+            sir.append(10 * np.log10(p[s] / (p.sum() - p[s])))
+        np.testing.assert_allclose(info.sir_db[w], sir, rtol=1e-12, atol=1e-12)
+        q = np.clip(info.sir_db[w], cfg.sir_clip_low_db, cfg.sir_clip_high_db) / cfg.sir_scale_db
+        d = np.linalg.norm(tg[:, None] - pos[None, :m], axis=-1).min(axis=1)
+        pairs = [(i, j) for i in range(v) for j in range(i + 1, core.n_entities)]
+        radii = core.physics.radii[cfg.n_targets :]
+        n_coll = sum(np.linalg.norm(pos[i] - pos[j]) < radii[i] + radii[j] for i, j in pairs)
+        x = np.abs(pos[:m]).ravel()
+        bound = core.boundary_penalty(x).sum()
+        assert info.comm[w] == pytest.approx(q.sum(), rel=1e-12)
+        assert info.distance[w] == pytest.approx(d.sum(), rel=1e-12)
+        assert info.covered[w] == (d < cfg.cover_radius).sum()
+        assert info.collisions[w] == n_coll
+        assert info.boundary[w] == pytest.approx(bound, rel=1e-12)
+        assert info.outside[w] == (np.abs(pos[:m]) > cfg.arena_half).any(axis=-1).sum()
+        assert reward[w] == pytest.approx(q.sum() - d.sum() - n_coll - bound, rel=1e-12)
+        for u in range(m):  # SPEC 4: own velocity, position, SIR / 10, then the others
+            others = np.delete(np.concatenate([tg, pos]), cfg.n_targets + u, axis=0) - pos[u]
+            want = np.concatenate([vel[u], pos[u], [info.sir_db[w, u] / 10], others.ravel()])
+            np.testing.assert_array_equal(obs[u][w], want.astype(np.float32))
+        for i in range(m, v):
+            rel = pos - pos[i]
+            want = np.concatenate(
+                [vel[i], pos[i], rel[:m].ravel(), info.sir_db[w] / 10, rel[v:].ravel()]
+            )
+            np.testing.assert_array_equal(obs[i][w], want.astype(np.float32))
+    assert (info.outside > 0).any() and (info.collisions > 0).any()  # both branches ran
+
+
+def test_large_batch_equals_independent_environments():
+    cfg = scenario_config("main")
+    b = 33
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, size=(2, cfg.max_steps, b, 4, 2))
+    children = np.random.SeedSequence(11).spawn(b)
+    batched = _run(CommNavCore(cfg, num_envs=b), actions, seed=11)
+    for i in (0, 20, 32):
+        single = _run(CommNavCore(cfg, num_envs=1), actions[:, :, i : i + 1], seed=[children[i]])
+        for got, want in zip(batched, single, strict=True):
+            np.testing.assert_array_equal(got[i : i + 1], want)
+
+
+def test_accumulator_equals_plain_sums():
+    core = CommNavCore(scenario_config("main"), num_envs=5)
+    core.reset(seed=3)
+    acc = EpisodeAccumulator(5, outage_db=2.0)
+    rng = np.random.default_rng(4)
+    steps = []
+    for _ in range(25):
+        _, r, _, info = core.step(rng.uniform(-1, 1, (5, 4, 2)))
+        acc.add(r, info)
+        steps.append((r, info))
+    m = acc.result()
+    np.testing.assert_array_equal(m["return"], np.sum([r for r, _ in steps], axis=0))
+    np.testing.assert_array_equal(m["collisions"], np.sum([i.collisions for _, i in steps], 0))
+    sir = np.stack([i.sir_db for _, i in steps])  # (T, B, M)
+    np.testing.assert_allclose(m["mean_sir_db"], sir.mean(axis=(0, 2)), rtol=1e-13)
+    np.testing.assert_array_equal(m["outage_rate"], (sir < 2.0).mean(axis=(0, 2)))
+    assert core.obs_dims == [core.ugv_obs_dim] * 3 + [core.bs_obs_dim]

@@ -76,3 +76,37 @@ def test_immovable_entities_do_not_move_and_push_back():
         core.step(np.zeros((1, 2, 2)))
     np.testing.assert_array_equal(core.pos[0, 2], [0.12, 0.0])
     assert core.pos[0, 0, 0] < 0.0  # pushed away in -x
+
+
+@pytest.mark.parametrize("mobile_bs", [True, False])
+def test_contact_forces_and_collisions_equal_the_pairwise_loop(mobile_bs: bool):
+    """The grid evaluation (near pairs only, summed per vehicle row) against mpe2's pair loop."""
+    cfg = scenario_config("main", mobile_bs=mobile_bs, radio=False)
+    b = 6
+    core = CommNavCore(cfg, num_envs=b)
+    rng = np.random.default_rng(3)
+    pos = rng.uniform(-0.3, 0.3, (b, core.n_entities, 2))  # crowded: many contacts
+    core.set_state(pos, targets=np.zeros((b, cfg.n_targets, 2)))
+    radii = core.physics.radii[cfg.n_targets :]
+    v, e = core.n_vehicles, core.n_entities
+    movable = np.r_[core.physics.movable, np.zeros(e - v, dtype=bool)]
+    force = np.zeros((b, v, 2))
+    contacts = np.zeros(b, dtype=np.int64)
+    k = cfg.contact_margin
+    for w in range(b):
+        for i in range(v):
+            for j in range(i + 1, e):
+                delta = pos[w, i] - pos[w, j]
+                dist = np.sqrt(np.sum(delta**2))
+                contacts[w] += dist < radii[i] + radii[j]
+                pen = np.logaddexp(0, -(dist - radii[i] - radii[j]) / k) * k
+                f = cfg.contact_force * delta / dist * pen
+                if movable[i]:
+                    force[w, i] += f
+                if j < v and movable[j]:
+                    force[w, j] -= f
+    assert contacts.sum() > b  # the state really is crowded
+    got = core.physics.contact_forces(core._rel, core._dist)
+    np.testing.assert_allclose(got, force, rtol=1e-12, atol=1e-15)
+    _, _, _, info = core.step(np.zeros((b, core.n_agents, 2)))
+    np.testing.assert_array_equal(info.collisions, contacts)

@@ -99,3 +99,65 @@ def test_noise_turns_sir_into_a_lower_sinr():
 def test_points_must_be_n_by_2():
     with pytest.raises(ValueError, match=r"points: expected an array shaped \(n, 2\)"):
         sir_db([0.3, 0.0])
+
+
+def _linear_powers(model: RadioModel, pts: np.ndarray, sites: np.ndarray) -> np.ndarray:
+    """Eq. 2-4 written out in the linear domain, one cell at a time: the reference."""
+    c = model.config
+    out = np.empty((len(pts), len(sites) * model.n_sectors))
+    for p, (x, y) in enumerate(pts):
+        for s, (sx, sy) in enumerate(sites):
+            r = np.hypot(x - sx, y - sy)
+            d = np.sqrt(r**2 + model.dh_km**2)
+            elev = np.arctan2(model.dh_km, r)  # theta - 90 deg
+            cos_theta = -model.dh_km / d if d > 0 else 0.0
+            af = model._array_sum_sq(np.array(cos_theta)) / c.array_elements
+            link = 10 ** ((c.tx_power_dbm - c.pathloss_db_at_1km) / 10)
+            link *= max(d, c.min_distance_km) ** -c.pathloss_exponent * af
+            for i, b in enumerate(model.boresights):
+                phi = np.angle(np.exp(1j * (np.arctan2(y - sy, x - sx) - b)))
+                att = min(model._k_att * (phi**2 + elev**2), c.element_max_atten_db)
+                out[p, s * model.n_sectors + i] = link * 10 ** ((c.element_max_gain_db - att) / 10)
+    return out
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},
+        {"ugv_height_m": 25.0},  # dh = 0: the elevation is 0 everywhere
+        {"ugv_height_m": 40.0, "downtilt_deg": -5.0},  # UGVs above the antennas
+        {"sector_boresights_deg": (200.0, -300.0, 45.0, 700.0)},  # outside (-180, 180]
+    ],
+)
+def test_log_domain_powers_equal_the_linear_formula(overrides):
+    """The fused log-domain evaluation (cell_powers) against eq. 2-4 cell by cell, including
+    points on a site (distance 0), under the distance floor, and far away."""
+    model = RadioModel(scenario_config("main", **overrides))
+    sites = model.site_positions(np.array([[0.2, -0.1]]))
+    rng = np.random.default_rng(4)
+    pts = np.concatenate(
+        [
+            rng.uniform(-1, 1, (60, 2)),
+            sites[:2],  # exactly on a site
+            sites[0] + np.array([[0.01, 0.0], [0.0, -0.02], [1e-9, 1e-9]]),  # under the 35 m floor
+            [[30.0, -40.0], [0.2, 5.0]],  # far
+        ]
+    )
+    np.testing.assert_allclose(
+        model.mean_power_mw(pts, sites), _linear_powers(model, pts, sites), rtol=1e-12, atol=0
+    )
+
+
+def test_sir_db_equals_the_definition_with_fading():
+    """sir_db (max of the mean powers, gathered fading gain, one sum) against eq. 1 as written."""
+    model = RadioModel(scenario_config("main"))
+    rng = np.random.default_rng(5)
+    mean = model.mean_power_mw(rng.uniform(-1, 1, (50, 2)), model.site_positions(np.zeros((1, 2))))
+    fading = rng.exponential(1.0, mean.shape)
+    expected = []
+    for p, h in zip(mean, fading, strict=True):
+        i = int(np.argmax(p))
+        expected.append(10 * np.log10(p[i] * h[i] / (np.dot(p, h) - p[i] * h[i])))
+    np.testing.assert_allclose(model.sir_db(mean, fading), expected, rtol=1e-12)
+    np.testing.assert_allclose(model.sir_db(mean.T, fading.T, axis=0), expected, rtol=1e-12)

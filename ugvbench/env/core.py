@@ -13,6 +13,10 @@ One step (SPEC 1-5, paper eq. 1-8):
    - w_bound sum_u bound(p_u)``;
 4. observations (SPEC 4) and the per-step metrics of :class:`StepInfo`.
 
+Every point of the world relative to every vehicle (and its length) is computed once per state
+and shared: by the reward (nearest UGVs, collisions), the observations (one gather from a
+per-environment row that holds the whole world) and the next step's contact forces.
+
 Randomness: every environment of the batch owns a :class:`numpy.random.Generator`. A reset
 draws, per environment, the UGV, target and obstacle positions and the fading of the whole
 episode, so that ``step`` has no Python loop over environments or entities and the batch
@@ -34,6 +38,8 @@ __all__ = ["DISCRETE_MOVES", "CommNavCore", "SeedLike", "StepInfo"]
 
 #: The 5 discrete moves of mpe2: no-op, -x, +x, -y, +y [M].
 DISCRETE_MOVES = np.array([[0.0, 0.0], [-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
+
+_LN10 = float(np.log(10.0))
 
 SeedLike = int | np.random.SeedSequence | Sequence[int | np.random.SeedSequence] | None
 
@@ -76,14 +82,15 @@ class CommNavCore:
         self.agents = [f"ugv_{i}" for i in range(c.n_ugvs)] + [f"bs_{i}" for i in range(c.n_bs)]
         self.n_agents = len(self.agents)
 
+        # the physics grid: one row per vehicle, one column per point [targets | entities]
         radii = np.array(
-            [c.ugv_radius] * c.n_ugvs + [c.bs_radius] * c.n_bs + [c.obstacle_radius] * c.n_obstacles
+            [c.target_radius] * c.n_targets
+            + [c.ugv_radius] * c.n_ugvs
+            + [c.bs_radius] * c.n_bs
+            + [c.obstacle_radius] * c.n_obstacles
         )
-        movable = np.array(
-            [True] * c.n_ugvs + [c.mobile_bs] * c.n_bs + [False] * c.n_obstacles, dtype=bool
-        )
-        i, j = np.triu_indices(self.n_entities, k=1)
-        pairs = np.stack([i[i < self.n_vehicles], j[i < self.n_vehicles]], axis=-1)
+        collide = np.arange(len(radii)) >= c.n_targets  # targets do not collide
+        movable = np.array([True] * c.n_ugvs + [c.mobile_bs] * c.n_bs, dtype=bool)
         params = PhysicsParams(
             dt=c.dt,
             damping=c.damping,
@@ -92,7 +99,7 @@ class CommNavCore:
             contact_margin=c.contact_margin,
             max_speed=c.max_speed,
         )
-        self.physics = Physics(radii, movable, np.ones_like(movable), params, pairs=pairs)
+        self.physics = Physics(radii, collide, c.n_targets, movable, params)
         self.radio = RadioModel(c) if c.radio else None
         if self.radio is not None:  # sites as x + 1j y, (S, B): mobile BSs (each step), then ring
             ring = self.radio.fixed_sites @ np.array([1.0, 1j])
@@ -100,38 +107,102 @@ class CommNavCore:
             self._zsites[c.n_bs :] = ring[:, None]
         self._bs_start = np.asarray(c.bs_start, dtype=np.float64).reshape(c.n_bs, 2)
 
-        m, v, k, e = c.n_ugvs, c.n_vehicles, c.n_targets, self.n_entities
-        # Observation gathers (SPEC 4). Relative positions are computed against every point
-        # [targets | entities] at once; UGV u then keeps all points but itself, BS w keeps the
-        # UGVs and the obstacles. Indices are flat, into (M, K + E, 2) and (K + E, 2) blocks.
-        keep_u = [[q for q in range(k + e) if q != k + u] for u in range(m)]
-        self._ugv_take = np.array(
-            [
-                [(u * (k + e) + q) * 2 + d for q in row for d in (0, 1)]
-                for u, row in enumerate(keep_u)
-            ],
-            dtype=np.intp,
-        ).reshape(-1)
-        keep_b = list(range(k, k + m)) + list(range(k + v, k + e))
-        self._bs_take = np.array([q * 2 + d for q in keep_b for d in (0, 1)], dtype=np.intp)
-        self.obs_dims = [self.ugv_obs_dim] * m + [self.bs_obs_dim] * c.n_bs
+        b, m, v, k, e = self.num_envs, c.n_ugvs, c.n_vehicles, c.n_targets, self.n_entities
+        n = k + e  # points of the world: [targets | UGVs | BSs | obstacles]
+        # Everything an observation or the state reads lives in one float64 row per environment,
+        # so that all observations are one gather (SPEC 4): the points, the velocities, every
+        # point relative to every vehicle, and SIR / 10; the row length is kept even so that
+        # the complex views stay aligned.
+        cols = {"points": 2 * n, "vel": 2 * e, "rel": 2 * v * n, "sir": m}
+        start = dict(zip(cols, np.cumsum([0, *cols.values()])[:-1].tolist(), strict=True))
+        width = sum(cols.values())
+        self._world = np.zeros((b, width + width % 2))
+        w = self._world
 
-        b = self.num_envs
+        def block(name: str) -> np.ndarray:
+            return w[:, start[name] : start[name] + cols[name]]
+
         #: every point of the world, [targets | UGVs | BSs | obstacles], shaped (B, K + E, 2)
-        self._points = np.zeros((b, c.n_targets + self.n_entities, 2))
-        self.targets = self._points[:, : c.n_targets]  # (B, K, 2) view
-        self.pos = self._points[:, c.n_targets :]  # (B, E, 2) view, entity order
+        self._points = block("points").reshape(b, n, 2)
+        self.targets = self._points[:, :k]  # (B, K, 2) view
+        self.pos = self._points[:, k:]  # (B, E, 2) view, entity order
+        self.vel = block("vel").reshape(b, e, 2)
         # the same points as complex numbers x + 1j y (views): 2-D differences and distances
         # of broadcast pairs are then single array operations
         self._zpoints = self._points.view(np.complex128)[..., 0]  # (B, K + E)
-        self._zpos = self._zpoints[:, c.n_targets :]  # (B, E)
-        self.vel = np.zeros((b, self.n_entities, 2))
+        self._zpos = self._zpoints[:, k:]  # (B, E)
+        #: every point relative to every vehicle, point - vehicle, (B, V, K + E) complex, and
+        #: the distances: shared by the reward, the observations and the next step's forces
+        self._rel = block("rel").view(np.complex128).reshape(b, v, n)
+        self._dist = np.zeros((b, v, n))
+        self._sir_obs = block("sir")  # SIR_dB / 10 as observed
         self.sir = np.zeros((b, m))
+
+        # Observation gathers (SPEC 4), column indices into the world row. UGV u: its velocity,
+        # position, SIR and every point but itself relative to it; BS w: its velocity and
+        # position, the UGVs relative to it, every UGV's SIR, the obstacles relative to it.
+        def xy(name: str, q: int) -> list[int]:
+            return [start[name] + 2 * q, start[name] + 2 * q + 1]
+
+        def rel(i: int, qs: list[int]) -> list[int]:
+            return [x for q in qs for x in xy("rel", i * n + q)]
+
+        sir = [start["sir"] + u for u in range(m)]
+        gather = [
+            xy("vel", u)
+            + xy("points", k + u)
+            + sir[u : u + 1]
+            + rel(u, [q for q in range(n) if q != k + u])
+            for u in range(m)
+        ]
+        gather += [
+            xy("vel", i)
+            + xy("points", k + i)
+            + rel(i, list(range(k, k + m)))
+            + sir
+            + rel(i, list(range(k + v, n)))
+            for i in range(m, v)
+        ]
+        self.obs_dims = [len(g) for g in gather]
+        self._obs_take = np.array([x for g in gather for x in g], dtype=np.intp)
+        ends = np.cumsum(self.obs_dims).tolist()
+        self._obs_slices = [slice(a, z) for a, z in zip([0, *ends[:-1]], ends, strict=True)]
+        self._state_take = np.array(
+            list(range(start["points"] + 2 * k, start["points"] + 2 * n))  # positions
+            + list(range(start["vel"], start["vel"] + 2 * e))
+            + list(range(start["points"], start["points"] + 2 * k))  # targets
+            + sir,
+            dtype=np.intp,
+        )
+        # The per-environment sums of the reward and the metrics are one reduction: each term
+        # is written into its rows of ``_terms`` (terms, B), then summed by segment.
+        segments = {"q": m, "nearest": k, "covered": k, "collisions": v * n, "boundary": 2 * m}
+        segments["outside"] = m
+        segments = {name: size for name, size in segments.items() if size}
+        bounds = np.cumsum([0, *segments.values()]).tolist()
+        self._terms = np.zeros((bounds[-1], b))
+        self._segment_starts = np.array(bounds[:-1], dtype=np.intp)
+        self._segment = {name: i for i, name in enumerate(segments)}
+        rows = {name: slice(bounds[i], bounds[i + 1]) for i, name in enumerate(segments)}
+        self._q = self._terms[rows["q"]].T  # (B, M) views
+        self._nearest = self._terms[rows["nearest"]].T if k else None  # (B, K)
+        self._covered = self._terms[rows["covered"]].T if k else None
+        self._contacts = self._terms[rows["collisions"]].T.reshape(b, v, n)
+        self._boundary_terms = self._terms[rows["boundary"].start : bounds[-1]]  # and outside
+        self._bound = self._terms[rows["boundary"]].T  # (B, 2M)
+        self._outside = self._terms[rows["outside"]].T  # (B, M)
+        self._contact: np.ndarray | None = None  # this state's contact forces, for the next step
         self.t = 0
         self._fading: np.ndarray | None = None
+        self._draws = np.empty((b, m + k + c.n_obstacles, 2))
+        self._fade_draws: np.ndarray | None = None  # the buffer reset draws the fading into
+        #: flat offset of (b, t = 0, u, cell 0) in a fading array (B, max_steps + 1, M, cells)
+        self._fade_offset = (
+            np.arange(b)[:, None] * ((c.max_steps + 1) * m * c.n_cells)
+            + np.arange(m)[None, :] * c.n_cells
+        )
         self._rngs: list[np.random.Generator] | None = None
         self._needs_reset = True
-        self._pairs: tuple[np.ndarray, np.ndarray] | None = None
 
     # --- sizes -----------------------------------------------------------------------------
     @property
@@ -171,11 +242,13 @@ class CommNavCore:
         """
         c = self.config
         self._rngs = self._generators(seed)
-        m, k, o, v = c.n_ugvs, c.n_targets, c.n_obstacles, c.n_vehicles
-        fade = c.radio and c.fading == "rayleigh"
-        b = self.num_envs
-        draws = np.empty((b, m + k + o, 2))
-        fading = np.empty((b, c.max_steps + 1, m, c.n_cells)) if fade else None
+        m, k, v = c.n_ugvs, c.n_targets, c.n_vehicles
+        draws = self._draws
+        fading = None
+        if c.radio and c.fading == "rayleigh":
+            if self._fade_draws is None:
+                self._fade_draws = np.empty((self.num_envs, c.max_steps + 1, m, c.n_cells))
+            fading = self._fade_draws
         for i, rng in enumerate(
             self._rngs
         ):  # one loop over environments per episode, none per step
@@ -190,7 +263,6 @@ class CommNavCore:
         self.targets[:] = draws[:, m : m + k]
         self._fading = fading
         self.t = 0
-        self._pairs = None
         self._needs_reset = False
         self._derive(0)
         return self._observations()
@@ -209,17 +281,17 @@ class CommNavCore:
         """
         self.pos[:] = pos
         self.vel[:] = 0.0 if vel is None else vel
-        self.vel[:, ~self.physics.movable] = 0.0  # immovable entities never move
+        self.vel[:, self.n_vehicles :] = 0.0  # immovable entities never move
+        self.vel[:, : self.n_vehicles][:, ~self.physics.movable] = 0.0
         if targets is not None:
             self.targets[:] = targets
         if fading is not None:
-            fading = np.array(fading, dtype=np.float64)
+            fading = np.array(fading, dtype=np.float64, order="C")
             expected = (self.num_envs, self.config.max_steps + 1, self.n_ugvs, self.config.n_cells)
             if fading.shape != expected:
                 raise ValueError(f"fading: expected shape {expected}, got {fading.shape}")
         self._fading = fading
         self.t = 0
-        self._pairs = None
         self._needs_reset = False
         self._derive(0)
         return self._observations()
@@ -246,13 +318,11 @@ class CommNavCore:
         if self._needs_reset:
             raise RuntimeError("step() called before reset() or after the episode ended")
         c = self.config
-        force_a = self.action_forces(actions)
-        delta, dist = (
-            self._pairs if self._pairs is not None else self.physics.pair_distances(self._zpos)
-        )
-        force = self.physics.contact_forces(delta, dist)
-        force[:, : self.n_vehicles] += force_a
-        self.physics.integrate(self.pos, self.vel, force)
+        force = self.action_forces(actions)
+        if self._contact is not None:
+            force += self._contact
+        v = self.n_vehicles
+        self.physics.integrate(self.pos[:, :v], self.vel[:, :v], force)
         self.t += 1
         self._derive(self.t)
         reward, info = self._reward()
@@ -262,113 +332,98 @@ class CommNavCore:
 
     # --- pieces ----------------------------------------------------------------------------
     def _derive(self, t: int) -> None:
-        """Quantities of the current state that reward and observations share."""
-        k, m = self.n_targets, self.n_ugvs
+        """Quantities of the current state that reward, observations and the next step share."""
+        k, v = self.n_targets, self.n_vehicles
         zp = self._zpoints
-        self._rel_ugv = zp[:, None, :] - zp[:, k : k + m, None]  # (B, M, K + E) complex
+        np.subtract(zp[:, None, :], zp[:, k : k + v, None], out=self._rel)
+        np.abs(self._rel, out=self._dist)
+        self._contact = self.physics.contact_forces(self._rel, self._dist)
         self.sir = self._sir(t)
+        np.divide(self.sir, 10.0, out=self._sir_obs)
 
     def _sir(self, t: int) -> np.ndarray:
-        """Each UGV's SIR (B, M) in dB, cells laid out first: (site, sector, B, M)."""
+        """Each UGV's SIR (B, M) in dB (eq. 1), cells laid out first: (site, sector, B, M).
+
+        The serving cell's mean power is the maximum over cells; with fading, the faded total
+        is one contraction with this step's gains and the serving cell's gain one gather.
+        """
         if self.radio is None:
             return np.zeros((self.num_envs, self.n_ugvs))
         m, v = self.n_ugvs, self.n_vehicles
-        zu = self.pos[:, :m].view(np.complex128)[..., 0]  # (B, M) as x + 1j y
-        self._zsites[: self.n_bs] = self.pos[:, m:v].view(np.complex128)[..., 0].T
+        zu = self._zpos[:, :m]  # (B, M)
+        self._zsites[: self.n_bs] = self._zpos[:, m:v].T
         power = self.radio.cell_powers(zu[None] - self._zsites[:, :, None], sector_axis=1)
         power = power.reshape(-1, self.num_envs, m)  # (cells, B, M), cells site-major
-        fading = None if self._fading is None else self._fading[:, t].transpose(2, 0, 1)
-        return self.radio.sir_db(power, fading, axis=0)
+        serving = power.max(axis=0)
+        if self._fading is None:
+            return self.radio.sir_from_powers(serving, power.sum(axis=0))
+        index = power.argmax(axis=0)
+        index += self._fade_offset
+        n = m * self.config.n_cells
+        gains = self._fading.reshape(-1)[t * n :]
+        serving *= np.take(gains, index)
+        total = np.einsum("cbm,bmc->bm", power, self._fading[:, t])
+        return self.radio.sir_from_powers(serving, total)
 
     def _reward(self) -> tuple[np.ndarray, StepInfo]:
         """Team reward of SPEC 5 (paper eq. 6-8) and the step's metrics."""
         c = self.config
-        ugv = self.pos[:, : self.n_ugvs]
-        q = np.minimum(np.maximum(self.sir, c.sir_clip_low_db), c.sir_clip_high_db)
-        comm = (c.w_comm / c.sir_scale_db) * q.sum(axis=-1)
-        if c.n_targets:
-            nearest = np.abs(self._rel_ugv[:, :, : c.n_targets]).min(axis=1)  # (B, K)
-            distance = nearest.sum(axis=-1)
-            covered = (nearest < c.cover_radius).sum(axis=-1)
+        k, m = self.n_targets, self.n_ugvs
+        np.maximum(self.sir, c.sir_clip_low_db, out=self._q)
+        np.minimum(self._q, c.sir_clip_high_db, out=self._q)  # q_u * sir_scale_db (eq. 6)
+        if k:  # nearest UGV to each target (eq. 7), a running minimum over the UGVs
+            np.copyto(self._nearest, self._dist[:, 0, :k])
+            for u in range(1, m):
+                np.minimum(self._nearest, self._dist[:, u, :k], out=self._nearest)
+            np.less(self._nearest, c.cover_radius, out=self._covered)
+        np.less(self._dist, self.physics.pair_rsum, out=self._contacts)  # eq. 8's pairs
+        x = np.abs(self.pos[:, :m].reshape(self.num_envs, -1))  # (B, 2M): |coordinates|
+        if x.max() < c.boundary_start:  # the common case: every UGV well inside
+            self._boundary_terms.fill(0.0)
+        else:
+            out = x > c.arena_half
+            self.boundary_penalty(x, out, out=self._bound)
+            np.logical_or(out[:, 0::2], out[:, 1::2], out=self._outside)
+        sums = np.add.reduceat(self._terms, self._segment_starts, axis=0)
+        seg = self._segment
+        comm = (c.w_comm / c.sir_scale_db) * sums[seg["q"]]
+        if k:
+            distance = sums[seg["nearest"]]
+            covered = sums[seg["covered"]].astype(np.int64)
         else:
             distance = np.zeros(self.num_envs)
             covered = np.zeros(self.num_envs, dtype=np.int64)
-        self._pairs = self.physics.pair_distances(self._zpos)  # reused by the next step's forces
-        collisions = (self._pairs[1] < self.physics.pair_rsum).sum(axis=-1)
-        x = np.abs(ugv.reshape(self.num_envs, -1))  # (B, 2M): |coordinate| of every UGV
-        if x.max() < c.boundary_start:  # the common case: every UGV well inside
-            boundary = np.zeros(self.num_envs)
-            outside = np.zeros(self.num_envs, dtype=np.int64)
-        else:
-            out = x > c.arena_half
-            boundary = self.boundary_penalty(x, out).sum(axis=-1)
-            outside = out.reshape(self.num_envs, -1, 2).any(axis=-1).sum(axis=-1)
+        collisions = sums[seg["collisions"]].astype(np.int64)
+        boundary = sums[seg["boundary"]]
+        outside = sums[seg["outside"]].astype(np.int64)
         reward = comm - c.w_dist * distance - c.w_coll * collisions - c.w_bound * boundary
         info = StepInfo(self.sir, comm, distance, collisions, boundary, outside, covered)
         return reward, info
 
-    def boundary_penalty(self, x: np.ndarray, outside: np.ndarray | None = None) -> np.ndarray:
+    def boundary_penalty(
+        self, x: np.ndarray, outside: np.ndarray | None = None, out: np.ndarray | None = None
+    ) -> np.ndarray:
         """mpe2 simple_tag's ``bound`` per coordinate ``x = |p|``: 0 below ``boundary_start``,
         then linear up to the arena edge, then ``min(exp(2 x - 2 a), 10)``.
 
-        ``outside`` (``x > arena_half``) may be passed when the caller has it already.
+        ``outside`` (``x > arena_half``) may be passed when the caller has it already; ``out``
+        receives the result.
         """
         c = self.config
         a, s = c.arena_half, c.boundary_start
-        pen = np.maximum(x - s, 0.0) * (1.0 / (a - s)) if a > s else np.zeros_like(x)
+        pen = np.subtract(x, s, out=out)
+        np.maximum(pen, 0.0, out=pen)
+        pen *= 1.0 / (a - s) if a > s else 0.0
         outside = x > a if outside is None else outside
         if outside.any():
-            pen = np.where(outside, np.exp(np.minimum(2.0 * (x - a), np.log(10.0))), pen)
+            np.copyto(pen, np.exp(np.minimum(2.0 * (x - a), _LN10)), where=outside)
         return pen
 
     def _observations(self) -> list[np.ndarray]:
-        """Per-agent observations (SPEC 4), each (B, obs_dim) float32."""
-        c = self.config
-        b, m, v = self.num_envs, self.n_ugvs, self.n_vehicles
-        pos, vel = self.pos, self.vel
-        ugv = pos[:, :m]
-        sir = self.sir / 10.0
-        rel = self._rel_ugv.view(np.float64).reshape(b, -1)  # all points relative to all UGVs
-        obs_u = np.concatenate(
-            [
-                vel[:, :m],
-                ugv,
-                sir[..., None],
-                np.take(rel, self._ugv_take, axis=1).reshape(b, m, -1),
-            ],
-            axis=-1,
-            dtype=np.float32,
-        )
-        out = [obs_u[:, u] for u in range(m)]
-        if c.n_bs:
-            w = c.n_bs
-            k, zp = self.n_targets, self._zpoints
-            rel_b = (zp[:, None, :] - zp[:, k + m : k + v, None]).view(np.float64)
-            rel_b = np.take(rel_b, self._bs_take, axis=2)  # UGVs (2M), then obstacles (2O)
-            obs_b = np.concatenate(
-                [
-                    vel[:, m:v],
-                    pos[:, m:v],
-                    rel_b[..., : 2 * m],
-                    np.repeat(sir[:, None, :], w, axis=1),
-                    rel_b[..., 2 * m :],
-                ],
-                axis=-1,
-                dtype=np.float32,
-            )
-            out += [obs_b[:, i] for i in range(w)]
-        return out
+        """Per-agent observations (SPEC 4), each (B, obs_dim) float32: one gather of the world."""
+        obs = np.take(self._world, self._obs_take, axis=1).astype(np.float32)
+        return [obs[:, s] for s in self._obs_slices]
 
     def state(self) -> np.ndarray:
         """Global state (B, S) float32: positions and velocities of all entities, targets, SIR."""
-        b = self.num_envs
-        return np.concatenate(
-            [
-                self.pos.reshape(b, -1),
-                self.vel.reshape(b, -1),
-                self.targets.reshape(b, -1),
-                self.sir / 10.0,
-            ],
-            axis=-1,
-            dtype=np.float32,
-        )
+        return np.take(self._world, self._state_take, axis=1).astype(np.float32)

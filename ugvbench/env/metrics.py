@@ -31,7 +31,11 @@ EPISODE_METRICS = (
 
 
 class EpisodeAccumulator:
-    """Sums the step quantities of a batch of B episodes; :meth:`result` gives SPEC 6's metrics."""
+    """Sums the step quantities of a batch of B episodes; :meth:`result` gives SPEC 6's metrics.
+
+    A step costs a few in-place additions: the SIR and the outages are summed per UGV, (B, M),
+    and over the UGVs only when the result is asked for.
+    """
 
     def __init__(self, num_envs: int, outage_db: float = 0.0) -> None:
         self.num_envs = num_envs
@@ -42,21 +46,23 @@ class EpisodeAccumulator:
         """Forget the episodes so far."""
         b = self.num_envs
         self.steps = 0
-        self._sums = {k: np.zeros(b) for k in ("return", "comm_return", "collisions", "outside")}
-        self._sir_sum = np.zeros(b)
-        self._outage = np.zeros(b)
+        self._return = np.zeros(b)
+        self._comm = np.zeros(b)
+        self._collisions = np.zeros(b)
+        self._outside = np.zeros(b)
+        self._sir_sum: np.ndarray | float = 0.0  # (B, M) after the first step
+        self._outage: np.ndarray | int = 0
         self._ugv_steps = 0
         self._last: StepInfo | None = None
 
     def add(self, reward: np.ndarray, info: StepInfo) -> None:
         """Record one step of every environment."""
-        s = self._sums
-        s["return"] += reward
-        s["comm_return"] += info.comm
-        s["collisions"] += info.collisions
-        s["outside"] += info.outside
-        self._sir_sum += info.sir_db.sum(axis=-1)
-        self._outage += (info.sir_db < self.outage_db).sum(axis=-1)
+        self._return += reward
+        self._comm += info.comm
+        self._collisions += info.collisions
+        self._outside += info.outside
+        self._sir_sum = self._sir_sum + info.sir_db
+        self._outage = self._outage + (info.sir_db < self.outage_db)
         self._ugv_steps += info.sir_db.shape[-1]
         self.steps += 1
         self._last = info
@@ -67,13 +73,13 @@ class EpisodeAccumulator:
             raise RuntimeError("no step recorded yet")
         n = max(self._ugv_steps, 1)
         return {
-            "return": self._sums["return"].copy(),
-            "return_per_agent": self._sums["return"].copy(),
-            "comm_return": self._sums["comm_return"].copy(),
-            "mean_sir_db": self._sir_sum / n,
-            "outage_rate": self._outage / n,
-            "collisions": self._sums["collisions"].copy(),
-            "outside": self._sums["outside"].copy(),
+            "return": self._return.copy(),
+            "return_per_agent": self._return.copy(),
+            "comm_return": self._comm.copy(),
+            "mean_sir_db": np.sum(self._sir_sum, axis=-1) / n,
+            "outage_rate": np.sum(self._outage, axis=-1) / n,
+            "collisions": self._collisions.copy(),
+            "outside": self._outside.copy(),
             "final_distance": np.asarray(self._last.distance, dtype=np.float64).copy(),
             "targets_covered": np.asarray(self._last.covered, dtype=np.float64).copy(),
         }

@@ -8,9 +8,12 @@ This is mpe2's ``World.step`` written as one array program over a batch of world
 - integration ``pos += vel * dt; vel *= 1 - damping; vel += F / m * dt``, then the optional
   ``max_speed`` clip.
 
-Only the pairs that can matter are evaluated: those whose two entities collide and of which at
-least one is a vehicle (immovable obstacles never push each other). The pair forces are summed
-into entity forces with a signed incidence matrix, so no Python loop runs over entities.
+Pair quantities live on a (vehicle, point) grid that the core shares with its reward and
+observations: row i holds every point of the world relative to vehicle i, so the force on a
+vehicle sums its row (a pair of vehicles is evaluated once in each row, with the same
+magnitude) and the collisions count each pair once. Only the grid cells within 50 margins of
+contact are evaluated, so no Python loop or matrix product runs over pairs. Obstacles never
+push each other and never move.
 """
 
 from __future__ import annotations
@@ -35,77 +38,73 @@ class PhysicsParams:
 
 
 class Physics:
-    """Contact forces and integration for a fixed set of entities.
+    """Contact forces and integration for vehicles among points that may collide.
 
-    ``radii`` (E,), ``movable`` (E,) and ``collide`` (E,) describe the entities; ``pairs`` is
-    the (P, 2) array of index pairs i < j that interact (default: every colliding pair with at
-    least one movable entity).
+    The grid has one row per vehicle (V, the entities that may move) and one column per point
+    of the world (N): ``radii`` (N,) and ``collide`` (N,) describe the points, vehicle i is
+    column ``first_vehicle + i``, ``movable`` (V,) says which vehicles move. The core passes
+    ``rel`` (B, V, N), each point minus the vehicle as complex numbers ``x + 1j y``, and
+    ``dist`` (B, V, N), their lengths.
     """
 
     def __init__(
         self,
         radii: np.ndarray,
-        movable: np.ndarray,
         collide: np.ndarray,
+        first_vehicle: int,
+        movable: np.ndarray,
         params: PhysicsParams,
-        pairs: np.ndarray | None = None,
     ) -> None:
         self.params = params
         self.radii = np.asarray(radii, dtype=np.float64)
         self.movable = np.asarray(movable, dtype=bool)
         collide = np.asarray(collide, dtype=bool)
-        n = len(self.radii)
-        if pairs is None:
-            i, j = np.triu_indices(n, k=1)
-            keep = collide[i] & collide[j] & (self.movable[i] | self.movable[j])
-            pairs = np.stack([i[keep], j[keep]], axis=-1)
-        self.pairs = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
-        self._first, self._second = self.pairs[:, 0].copy(), self.pairs[:, 1].copy()
-        self.pair_rsum = self.radii[self.pairs[:, 0]] + self.radii[self.pairs[:, 1]]
-        # incidence (E, P): +1 on the first entity of a pair, -1 on the second, 0 if immovable
-        inc = np.zeros((n, len(self.pairs)))
-        cols = np.arange(len(self.pairs))
-        inc[self.pairs[:, 0], cols] = 1.0
-        inc[self.pairs[:, 1], cols] = -1.0
-        inc *= self.movable[:, None]
-        self._incidence_t = np.ascontiguousarray(inc.T).astype(np.complex128)  # (P, E)
-        self._moving = self.movable[None, :, None].astype(np.float64)
+        v, n = len(self.movable), len(self.radii)
+        i = first_vehicle + np.arange(v)[:, None]  # the column of each vehicle
+        j = np.arange(n)[None, :]
+        rsum = self.radii[i] + self.radii[j]
+        both = collide[i] & collide[j]
+        #: r_i + r_j where point j pushes vehicle i (not itself, only if i moves), else -inf
+        self.contact_rsum = np.where(both & (i != j) & self.movable[:, None], rsum, -np.inf)
+        #: r_i + r_j for each colliding pair once (j after i), else -inf
+        self.pair_rsum = np.where(both & (j > i), rsum, -np.inf)
+        self._moving = self.movable[:, None].astype(np.float64)  # (V, 1) mask on the forces
         self._all_movable = bool(self.movable.all())
 
-    def pair_distances(self, zpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Vectors from the second to the first entity of each pair, and their lengths.
+    def contact_forces(self, rel: np.ndarray, dist: np.ndarray) -> np.ndarray | None:
+        """mpe2's soft contact force on each vehicle, (B, V, 2); None where no pair is near.
 
-        ``zpos``: positions as complex numbers ``x + 1j y``, shaped (B, E) (a view of the
-        (B, E, 2) array: 2-D differences and norms are then single array operations).
-        Returns (B, P) complex vectors and (B, P) distances.
-        """
-        delta = np.take(zpos, self._first, axis=1) - np.take(zpos, self._second, axis=1)
-        return delta, np.abs(delta)
-
-    def contact_forces(self, delta: np.ndarray, dist: np.ndarray) -> np.ndarray:
-        """mpe2's soft contact forces summed per entity, shaped (B, E, 2).
-
-        The softplus ``logaddexp(0, z)`` is evaluated only where ``z > -50``; elsewhere it is
-        below 2e-22 and taken as 0 (a force under 1e-23, far below float tolerance of mpe2).
+        The softplus ``logaddexp(0, z)``, ``z = (r_i + r_j - dist) / margin``, is evaluated only
+        where ``z > -50``; elsewhere it is below 2e-22 and taken as 0 (a force under 1e-23, far
+        below float tolerance of mpe2).
         """
         p = self.params
-        k = p.contact_margin
-        z = (self.pair_rsum - dist) / k
-        penetration = np.zeros_like(z)
-        np.logaddexp(0.0, z, out=penetration, where=z > -50.0)
-        scale = (p.contact_force * k) * penetration / dist
-        force = (delta * scale) @ self._incidence_t  # (B, E) complex
-        return force.view(np.float64).reshape(*force.shape, 2)
+        z = self.contact_rsum - dist
+        z /= p.contact_margin
+        near = (z > -50.0).ravel().nonzero()[0]  # flat indices into the (B, V, N) grid
+        if near.size == 0:
+            return None
+        b, v, n = dist.shape
+        scale = np.logaddexp(0.0, z.take(near))
+        scale *= -p.contact_force * p.contact_margin
+        scale /= dist.take(near)
+        push = rel.take(near) * scale  # F_i = -sum_j c k softplus_ij rel_ij / d_ij
+        row = near // n  # (world, vehicle) of each near pair
+        force = np.empty((b, v, 2))
+        force[..., 0] = np.bincount(row, weights=push.real, minlength=b * v).reshape(b, v)
+        force[..., 1] = np.bincount(row, weights=push.imag, minlength=b * v).reshape(b, v)
+        return force
 
     def integrate(self, pos: np.ndarray, vel: np.ndarray, force: np.ndarray) -> None:
-        """Advance ``pos`` and ``vel`` (B, E, 2) in place by one step under ``force``."""
+        """Advance the vehicles' ``pos`` and ``vel`` (B, V, 2) in place under ``force``."""
         p = self.params
-        pos += vel * p.dt  # immovable entities have zero velocity: their mask is on the force
+        pos += vel * p.dt  # immovable vehicles have zero velocity: their mask is on the force
         vel *= 1.0 - p.damping
-        if self._all_movable:
-            vel += force / p.mass * p.dt
-        else:
-            vel += force / p.mass * p.dt * self._moving
+        force /= p.mass
+        force *= p.dt
+        if not self._all_movable:
+            force *= self._moving
+        vel += force
         if p.max_speed is not None:
             speed = np.sqrt(vel[..., 0] ** 2 + vel[..., 1] ** 2)[..., None]
             vel *= np.where(speed > p.max_speed, p.max_speed / np.maximum(speed, 1e-12), 1.0)

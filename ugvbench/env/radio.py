@@ -58,6 +58,15 @@ class RadioModel:
         self._half_gamma = -0.5 * c.pathloss_exponent
         self._db_to_ln = np.log(10.0) / 10.0
         self._min_d2 = c.min_distance_km**2
+        # cell_powers works in the log domain: ln p = ln(link) - ln(10) / 10 * A(theta, phi).
+        # Angles are scaled by sqrt(ln(10) / 10 * 12 / 65^2), so that a squared scaled angle is
+        # its attenuation in nepers; boresights are wrapped to (-pi, pi] so that |az - b| < 2 pi.
+        self._ang_scale = np.sqrt(self._db_to_ln * self._k_att)
+        wrapped = np.arctan2(np.sin(self.boresights), np.cos(self.boresights))
+        bores = np.where(np.abs(self.boresights) > np.pi, wrapped, self.boresights)
+        self._bores_scaled = self._ang_scale * bores
+        self._turn_scaled = self._ang_scale * 2.0 * np.pi
+        self._cap_ln = self._db_to_ln * c.element_max_atten_db
 
     # --- eq. 4: the sector antenna -----------------------------------------------------------
     def _array_sum_sq(self, cos_theta: np.ndarray) -> np.ndarray:
@@ -77,7 +86,7 @@ class RadioModel:
 
         ``phi``: azimuth off boresight in radians (any range); ``theta_deg``: zenith angle in
         degrees (90 is the horizon, above 90 below it). The two broadcast. Peak about 16.76 dBi.
-        This is the readable form of the pattern that :meth:`mean_power_mw` evaluates fused.
+        This is the readable form of the pattern that :meth:`cell_powers` evaluates fused.
         """
         c = self.config
         phi = np.arctan2(np.sin(phi), np.cos(phi))  # wrap to (-pi, pi]
@@ -94,25 +103,51 @@ class RadioModel:
 
         ``z`` holds, for each (point, site) link, ``point - site`` as ``x + 1j y`` in km, in any
         layout. The result has the sectors on a new axis at ``sector_axis``. Evaluated in the
-        linear domain: ``P_tx beta0 d^-gamma * AF(theta) * 10^(G_elem(theta, phi) / 10)``.
+        log domain, one exponential per cell:
+        ``ln p = ln(P_tx beta0 G_max / N) - gamma / 2 ln max(d^2, d_min^2) + ln AF'(theta)
+        - ln(10) / 10 min(12 (phi^2 + (theta - 90)^2) / 65^2, 30)``, with ``AF'`` the array sum
+        of :meth:`_array_sum_sq`; the cap is a maximum of two per-link exponents. The
+        horizontal distance is floored at 1e-150 km: that changes no distance but 0, where the
+        elevation is then arctan2's limit, with no branch.
         """
-        c = self.config
-        d2 = np.abs(z)
-        d3sq = d2 * d2 + self.dh_km**2
-        d3 = np.sqrt(d3sq)
-        elev = np.arctan2(self.dh_km, d2)  # theta - 90 deg, in radians
-        # eq. 3 with the distance floor, times the array factor (cos theta = -dh / d3)
-        link = self._link_scale * np.maximum(d3sq, self._min_d2) ** self._half_gamma
-        link *= self._array_sum_sq(-self.dh_km / np.maximum(d3, 1e-300))
-        # |azimuth off each boresight| wrapped to [0, pi]: az - b lies in (-2 pi, 2 pi)
+        dh = self.dh_km
+        r = np.abs(z)
+        np.maximum(r, 1e-150, out=r)
+        d2 = r * r
+        d2 += dh * dh  # squared 3-D distance
+        # array factor (eq. 4): x / 2 = pi s (cos tilt - cos theta), cos theta = -dh / d
+        half = np.sqrt(d2)
+        np.divide(self._half_phase * dh, half, out=half)
+        half += self._half_phase * self._cos_tilt
+        half += 1e-300  # see _array_sum_sq
+        ratio = np.sin(half * float(self.config.array_elements))
+        ratio /= np.sin(half, out=half)
+        ratio *= ratio
+        ratio *= self._link_scale
+        # ln of the link gain: eq. 3 with the distance floor, times the array factor
+        link = np.log(np.maximum(d2, self._min_d2, out=d2), out=d2)
+        link *= self._half_gamma
+        link += np.log(ratio, out=ratio)
+        # elevation theta - 90 deg = arctan(dh / r); its scaled square is A_V in nepers
+        elev = np.arctan(np.divide(dh, r, out=r), out=r)
+        elev *= elev
+        elev *= self._ang_scale * self._ang_scale
+        capped = link - self._cap_ln  # ln p where the 30 dB cap binds
+        link -= elev  # ln p on boresight of the azimuth
+        # per cell: scaled |azimuth off boresight|, wrapped to [0, pi]
+        axis = sector_axis % (z.ndim + 1)
+        new = (slice(None),) * axis + (None,)
         shape = [1] * (z.ndim + 1)
-        shape[sector_axis] = self.n_sectors
-        az = np.expand_dims(np.arctan2(z.imag, z.real), sector_axis)
-        off = np.abs(az - self.boresights.reshape(shape))
-        phi = np.pi - np.abs(off - np.pi)
-        elev2 = np.expand_dims(elev * elev, sector_axis)
-        att = np.minimum(self._k_att * (phi * phi + elev2), c.element_max_atten_db)
-        return np.expand_dims(link, sector_axis) * np.exp(att * -self._db_to_ln)
+        shape[axis] = self.n_sectors
+        az = np.arctan2(z.imag, z.real)
+        az *= self._ang_scale
+        off = az[new] - self._bores_scaled.reshape(shape)
+        np.abs(off, out=off)
+        np.minimum(off, self._turn_scaled - off, out=off)
+        off *= off
+        np.subtract(link[new], off, out=off)
+        np.maximum(off, capped[new], out=off)
+        return np.exp(off, out=off)
 
     def mean_power_mw(self, points: np.ndarray, sites: np.ndarray) -> np.ndarray:
         """Mean received power (mW) of every cell at every point, without fading (eq. 2-4).
@@ -138,14 +173,26 @@ class RadioModel:
         The serving cell is the one of largest mean power (association uses unfaded power);
         interference is every other cell, faded. With ``noise_dbm`` set this is the SINR.
         """
-        serving = np.argmax(mean_mw, axis=axis)
-        p = mean_mw if fading is None else mean_mw * fading
-        cells = (p if axis == 0 else np.moveaxis(p, axis, 0)).reshape(p.shape[axis], -1)
-        p_serv = cells[serving.reshape(-1), np.arange(serving.size)].reshape(serving.shape)
-        interference = p.sum(axis=axis) - p_serv
+        serving = np.max(mean_mw, axis=axis)
+        if fading is None:
+            return self.sir_from_powers(serving, mean_mw.sum(axis=axis))
+        index = np.expand_dims(np.argmax(mean_mw, axis=axis), axis)
+        serving = serving * np.take_along_axis(fading, index, axis=axis).squeeze(axis)
+        return self.sir_from_powers(serving, (mean_mw * fading).sum(axis=axis))
+
+    def sir_from_powers(self, serving_mw: np.ndarray, total_mw: np.ndarray) -> np.ndarray:
+        """SIR (eq. 1) in dB from the serving cell's power and the total over all cells (mW).
+
+        Interference is ``total - serving``, plus the noise where ``noise_dbm`` is set.
+        """
+        interference = total_mw - serving_mw
         if self.noise_mw is not None:
             interference += self.noise_mw
-        return 10.0 * np.log10(p_serv / np.maximum(interference, 1e-300))
+        np.maximum(interference, 1e-300, out=interference)
+        sir = np.divide(serving_mw, interference, out=interference)
+        np.log10(sir, out=sir)
+        sir *= 10.0
+        return sir
 
     def site_positions(self, bs_pos: np.ndarray) -> np.ndarray:
         """All site positions (..., S, 2) given the mobile BS positions (..., W, 2)."""
