@@ -159,9 +159,11 @@ class RMADDPG(MADDPG):
     # --- learning (MADDPG's observe, update, critic_step and actor_step drive these) ---------
     def critic_history(
         self, net: StackedGRUNet, batch: EpisodeBatch, nets: slice | None = None
-    ) -> torch.Tensor:
-        """Hidden states h_t (k, T, N, H) of critics ``net`` after the replayed steps 0..t."""
-        return net.hidden_states(self.critic_input(batch.obs, batch.act.flatten(2)), nets=nets)
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Without gradients: the hidden states h_t (k, T, N, H) of critics ``net`` after the
+        replayed steps 0..t, and the hidden projections W_h h + b_h of h_{-1} = 0 .. h_{T-1}
+        (k, T + 1, N, 3H) (:meth:`StackedGRUNet.history`)."""
+        return net.history(self.critic_input(batch.obs, batch.act.flatten(2)), nets=nets)
 
     def q_values(self, batch: EpisodeBatch) -> torch.Tensor:
         """Q_i,t on the replayed sequences, (n_critics, T, N)."""
@@ -177,11 +179,11 @@ class RMADDPG(MADDPG):
         """Q'_i(h'_t; x_{t+1}, a'_{t+1}), (n_critics, T, N): one step of the target critics from
         their replayed histories, for all t at once."""
         t, n = batch.mask.shape
-        h = self.critic_history(self.critic_target, batch).flatten(1, 2)  # (C, T * N, H)
+        h, gh = self.critic_history(self.critic_target, batch)
         x = self.critic_input(
             batch.next_obs.flatten(0, 1), self.joint_actions(next_act.flatten(1, 2))
         )
-        q, _ = self.critic_target.step(x, h)
+        q, _ = self.critic_target.step(x, h.flatten(1, 2), gh=gh[:, 1:].flatten(1, 2))
         return q.view(-1, t, n)
 
     def td_target(self, batch: EpisodeBatch) -> torch.Tensor:
@@ -200,16 +202,17 @@ class RMADDPG(MADDPG):
         episode, the others' from the replay; the critic's history is the replayed one."""
         a, (t, n) = self.spec.n_agents, batch.mask.shape
         mu, pre = self.policy(batch.obs)  # (A, T, N, act_dim)
-        with torch.no_grad():
-            h = self.critic_history(self.critic, batch, nets=slice(0, a))
-            h_prev = F.pad(h, (0, 0, 0, 0, 1, 0))[:, :-1]  # h_{t-1}, h_{-1} = 0
+        h, gh = self.critic_history(self.critic, batch, nets=slice(0, a))
+        h_prev = F.pad(h, (0, 0, 0, 0, 1, 0))[:, :-1]  # h_{t-1}, h_{-1} = 0
         critic_in = self.with_own_actions(batch.flat(), mu.flatten(1, 2))  # (A, T * N, in)
-        q = self.q_after_history(critic_in, h_prev.flatten(1, 2)).view(a, t, n)
+        q = self.q_after_history(critic_in, h_prev.flatten(1, 2), gh[:, :-1].flatten(1, 2))
         reg = masked_mean(pre.pow(2).mean(dim=-1), batch.mask)
-        return -masked_mean(q, batch.mask) + self.config.actor_reg * reg
+        return -masked_mean(q.view(a, t, n), batch.mask) + self.config.actor_reg * reg
 
-    def q_after_history(self, critic_in: torch.Tensor, h_prev: torch.Tensor) -> torch.Tensor:
+    def q_after_history(
+        self, critic_in: torch.Tensor, h_prev: torch.Tensor, gh: torch.Tensor
+    ) -> torch.Tensor:
         """Q_i for agent i's actor loss, (A, T * N): one step of agent i's (first) critic from
-        the history ``h_prev``."""
-        q, _ = self.critic.step(critic_in, h_prev, nets=slice(0, self.spec.n_agents))
+        the history ``h_prev``, whose hidden projection is ``gh``."""
+        q, _ = self.critic.step(critic_in, h_prev, nets=slice(0, self.spec.n_agents), gh=gh)
         return q.squeeze(-1)

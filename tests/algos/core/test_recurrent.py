@@ -7,7 +7,7 @@ import pytest
 import torch
 from torch import nn
 
-from ugvbench.algos.core.recurrent import StackedGRUNet
+from ugvbench.algos.core.recurrent import GRUSequence, StackedGRUNet
 
 T = 5
 
@@ -96,3 +96,78 @@ def test_each_reference_initialisation() -> None:
         StackedGRUNet(2, 4, 3, gru_init="xavier")
     with pytest.raises(ValueError, match="layers"):
         StackedGRUNet(2, 4, 3, layers=1)
+
+
+def _cell_loop(
+    net: StackedGRUNet, x: torch.Tensor, h: torch.Tensor, reset: torch.Tensor | None
+) -> torch.Tensor:
+    """The straightforward sequence pass: net.cell step by step, through autograd."""
+    gi = net.input_gates(x.flatten(1, 2)).view(x.shape[0], x.shape[1], x.shape[2], -1)
+    hs = []
+    for t in range(x.shape[1]):
+        if reset is not None:
+            h = h * (1.0 - reset[t]).unsqueeze(-1)
+        h = net.cell(gi[:, t], h)
+        hs.append(h)
+    return torch.stack(hs, dim=1)
+
+
+def test_the_written_out_backward_through_time_passes_gradcheck() -> None:
+    torch.manual_seed(3)
+    k, t, n, hidden = 2, 4, 3, 5
+    reset = torch.zeros(t, n, dtype=torch.float64)
+    reset[2, 1] = 1.0  # a state zeroed inside the sequence
+    keep = (1.0 - reset).unsqueeze(-1)
+    resets = (reset > 0).any(dim=1).tolist()
+
+    def run(gi: torch.Tensor, h0: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+        return GRUSequence.apply(gi, h0, w, b, keep, resets)
+
+    inputs = (
+        torch.randn(k, t, n, 3 * hidden, dtype=torch.float64),
+        torch.randn(k, n, hidden, dtype=torch.float64),
+        torch.randn(k, hidden, 3 * hidden, dtype=torch.float64),
+        torch.randn(k, 1, 3 * hidden, dtype=torch.float64),
+    )
+    assert torch.autograd.gradcheck(run, [x.requires_grad_() for x in inputs])
+
+
+@pytest.mark.parametrize("with_resets", [False, True])
+def test_the_sequence_pass_and_its_gradients_equal_the_cell_loop(with_resets: bool) -> None:
+    torch.manual_seed(4)
+    k, t, n = 4, 25, 16  # R-MADDPG's critics on a minibatch
+    net = StackedGRUNet(k, 12, 1, hidden=64)
+    x = torch.randn(k, t, n, 12)
+    h0 = torch.randn(k, n, 64).requires_grad_()
+    reset = (torch.rand(t, n) < 0.1).float() if with_resets else None
+    out = torch.randn(k, t, n, 64)  # a loss that weighs every state
+
+    params = [h0, *net.encoder.parameters(), *net.gru_in.parameters(), *net.gru_h.parameters()]
+
+    def grads(hs: torch.Tensor) -> list[torch.Tensor]:
+        return list(torch.autograd.grad((hs * out).sum(), params))
+
+    hs = net.hidden_states(x, h0, reset)
+    expected = _cell_loop(net, x, h0, reset)
+    torch.testing.assert_close(hs, expected, rtol=1e-5, atol=1e-6)
+    for got, want in zip(grads(hs), grads(expected), strict=True):
+        torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-5)
+    with torch.no_grad():  # the pass without gradients is the same recurrence
+        torch.testing.assert_close(net.hidden_states(x, h0, reset), hs.detach(), rtol=0, atol=0)
+    part = net.hidden_states(x[1:3], h0[1:3], reset, nets=slice(1, 3))  # a slice of the stack
+    torch.testing.assert_close(part, hs[1:3], rtol=0, atol=0)
+
+
+def test_history_returns_the_hidden_projections_that_a_lookup_would_recompute() -> None:
+    torch.manual_seed(5)
+    net = StackedGRUNet(3, 4, 2, hidden=8)
+    x = torch.randn(3, T, 6, 4)
+    hs, gh = net.history(x[:2], nets=slice(0, 2))
+    torch.testing.assert_close(hs, net.hidden_states(x[:2], nets=slice(0, 2)))
+    h_before = torch.cat([torch.zeros(2, 1, 6, 8), hs], dim=1)  # h_{-1} = 0, h_0 .. h_{T-1}
+    expected = net.gru_h(h_before.flatten(1, 2), slice(0, 2)).view(2, T + 1, 6, -1)
+    torch.testing.assert_close(gh, expected)
+    step_x = torch.randn(2, T * 6, 4)  # a one-step lookup from every state of the history
+    flat_h = hs.flatten(1, 2)
+    given = net.step(step_x, flat_h, nets=slice(0, 2), gh=gh[:, 1:].flatten(1, 2))
+    torch.testing.assert_close(given, net.step(step_x, flat_h, nets=slice(0, 2)))
