@@ -1,4 +1,5 @@
-"""Test-wide settings: one torch thread, as every run uses (and fast on a loaded machine)."""
+"""Test-wide settings: one torch thread, as every run uses (and fast on a loaded machine); no
+test reads or writes the calibration of the user who runs it."""
 
 import pytest
 import torch
@@ -10,3 +11,10 @@ def _one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(previous)
+
+
+@pytest.fixture(autouse=True)
+def _no_user_calibration(monkeypatch, tmp_path_factory):
+    """``UGVBENCH_TIMINGS`` points at a file of the test's own (absent until a test saves one)."""
+    path = tmp_path_factory.mktemp("calibration") / "timings.json"
+    monkeypatch.setenv("UGVBENCH_TIMINGS", str(path))

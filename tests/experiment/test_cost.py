@@ -39,12 +39,6 @@ def _timings(**methods) -> dict:
     return {"methods": methods, "sources": {}, "machines": {}}
 
 
-@pytest.fixture(autouse=True)
-def _no_user_calibration(monkeypatch, tmp_path: Path):
-    """Tests never read or write the calibration of the user who runs them."""
-    monkeypatch.setenv("UGVBENCH_TIMINGS", str(tmp_path / "user-timings.json"))
-
-
 def test_the_shipped_timings_cover_every_method_of_the_paper():
     runs = _runs()
     timings = load_timings(SHIPPED)
@@ -122,9 +116,10 @@ def test_a_line_is_fitted_through_two_sizes_and_noise_never_makes_a_cost_negativ
     assert fit_timing(pts(2.0, 5.0))["update"] == [0.0, 0.0]  # not measured: free
 
 
-def test_calibrations_round_trip_and_the_users_come_before_the_shipped(tmp_path: Path):
-    user = timings_path()
-    assert user == tmp_path / "user-timings.json"  # UGVBENCH_TIMINGS (the fixture)
+def test_calibrations_round_trip_and_the_users_come_before_the_shipped(monkeypatch, tmp_path):
+    user = tmp_path / "user-timings.json"
+    monkeypatch.setenv("UGVBENCH_TIMINGS", str(user))
+    assert timings_path() == user
     save_timing({**FLAT, "update": [0.5, 0.0]}, "rmatd3")
     save_timing(FLAT, "maddpg")
     data = json.loads(user.read_text())

@@ -218,3 +218,42 @@ def test_all_ten_methods_and_the_references_run_main_comparison_at_smoke_scale(t
     ups = pd.read_parquet(tmp_path / "main-comparison" / "updates")
     learners = {r.algorithm for r in runs} - {"zero", "random", "scripted"}
     assert set(ups.algorithm) == learners  # every method took gradient steps, no reference did
+
+
+def _dispatched(monkeypatch) -> list[str]:
+    """The algorithms of the runs the local pool is handed, in order (none is run)."""
+    from ugvbench.experiment import dispatch
+
+    order: list[str] = []
+    monkeypatch.setattr(
+        dispatch.LocalPool,
+        "execute",
+        lambda self, runs, *a: order.extend(r.algorithm for r in runs),
+    )
+    return order
+
+
+def test_runs_are_dispatched_longest_first(tiny_spec, tmp_path, monkeypatch):
+    from ugvbench.experiment.cost import COMPONENTS, save_timing
+
+    costs = {k: [1.0, 0.0] for k in COMPONENTS}
+    save_timing(costs, "random")  # the user's calibration (the test's own file)
+    save_timing({**costs, "update": [100.0, 0.0]}, "maddpg")
+    order = _dispatched(monkeypatch)
+    runs = sorted(_runs(tiny_spec), key=lambda r: r.algorithm != "random")  # random first
+    run_sweep(runs, tmp_path, workers=1)
+    assert order == ["maddpg", "maddpg", "random", "random"]
+
+
+def test_an_unreadable_calibration_leaves_the_plans_order_and_says_so(
+    tiny_spec, tmp_path, monkeypatch, capsys
+):
+    import os
+
+    Path(os.environ["UGVBENCH_TIMINGS"]).write_text("{not json")
+    order = _dispatched(monkeypatch)
+    runs = sorted(_runs(tiny_spec), key=lambda r: r.algorithm != "random")  # random first
+    run_sweep(runs, tmp_path, workers=1)
+    assert order == [r.algorithm for r in runs]
+    out = " ".join(capsys.readouterr().out.split())
+    assert "runs in the plan's order" in out and "unreadable timings" in out
