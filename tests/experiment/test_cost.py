@@ -88,11 +88,14 @@ def test_the_estimate_of_a_calibration_run_is_its_measured_time():
         return all(c0 + c1 * p[f"{k}_size"] == pytest.approx(p[f"{k}_s"]) for p in points)
 
     assert points[0]["updates"] > 0 and points[1]["updates"] > 0
+    for p in points:  # the replay writes are the loop's: the gradient steps' time is the rest
+        t = p["learn_s"] - p["update_total_s"]
+        assert 0 < t < p["learn_s"] and p["other_s"] * p["episodes"] / p["env_size"] * 25 > t
     for cfg, point in zip((first, second), points, strict=True):
         planned = PlannedRun("x", "main", "maddpg", 0, cfg, "r")
         est = estimate(planned, _timings(maddpg=costs))
         if on_line("update"):
-            assert est["update"] == pytest.approx(point["learn_s"], rel=1e-9)
+            assert est["update"] == pytest.approx(point["update_total_s"], rel=1e-9)
         if all(on_line(k) for k in COMPONENTS):
             assert est.total == pytest.approx(point["total_s"], rel=1e-9)
 
@@ -103,6 +106,7 @@ def test_the_schedule_is_the_runs():
     assert schedule == [(4, True), (4, True), (2, True)]
     result = run(cfg)
     assert result.evals["eval_round"].nunique() == 1 + sum(e for _, e in schedule)
+    assert result.timing["store_steps"] == 3 * 25  # no gradient step: every step only stores
     assert batch_schedule(60_000, 64, 1000)[:16] == [(64, False)] * 15 + [(64, True)]
 
 

@@ -114,6 +114,10 @@ def _point(cfg: RunConfig) -> dict[str, float]:
     updates = int(result.updates["update"].nunique()) if len(result.updates) else 0
     rounds = int(result.evals["eval_round"].nunique()) if len(result.evals) else 0
     other = t["total_s"] - t["env_s"] - t["act_s"] - t["learn_s"] - t["eval_s"]
+    # the replay writes of every step, timed on the steps that took no gradient step, belong to
+    # the loop (other), not to the gradient steps
+    store = t["store_s"] / t["store_steps"] if t["store_steps"] else 0.0
+    learn = max(t["learn_s"] - store * batch_steps, 0.0)  # the gradient steps' own time
     return {
         "episodes": cfg.episodes,
         "updates": updates,
@@ -122,13 +126,14 @@ def _point(cfg: RunConfig) -> dict[str, float]:
         "act_size": cfg.num_envs,
         "act_s": t["act_s"] / batch_steps,
         "other_size": cfg.num_envs,
-        "other_s": max(other, 0.0) / batch_steps,
+        "other_s": max(other, 0.0) / batch_steps + store,
         "update_size": minibatch(config, cfg.num_envs),
-        "update_s": t["learn_s"] / updates if updates else None,
+        "update_s": learn / updates if updates else None,
         "eval_size": cfg.eval_episodes,
         "eval_s": t["eval_s"] / (rounds * steps_per_episode) if rounds else None,
         "total_s": t["total_s"],
         "learn_s": t["learn_s"],
+        "update_total_s": learn,
         "raw_env_s": t["env_s"],
         "raw_act_s": t["act_s"],
     }
@@ -172,7 +177,7 @@ def run_train_bench(
         num_envs=num_envs,
         env_s=p["raw_env_s"],
         act_s=p["raw_act_s"],
-        update_s=p["learn_s"],
+        update_s=p["update_total_s"],
         total_s=p["total_s"],
         updates=int(p["updates"]),
         points=points,

@@ -137,7 +137,16 @@ class _Loop:
             cfg.scenario, cfg.env_overrides, learner_cls.uses_discrete_actions(config)
         )
         self.learner: Learner = learner_cls(self.env.spec, config, cfg.seed)
-        self.timing = {"env_s": 0.0, "act_s": 0.0, "learn_s": 0.0, "eval_s": 0.0}
+        # learn_s: the learner's observe and end_episodes calls; store_s (and store_steps, a
+        # count): the observe calls that took no gradient step, the replay writes alone
+        self.timing = {
+            "env_s": 0.0,
+            "act_s": 0.0,
+            "learn_s": 0.0,
+            "eval_s": 0.0,
+            "store_s": 0.0,
+            "store_steps": 0,
+        }
         self.episode_rows: list[dict[str, Any]] = []
         self.update_rows: list[dict[str, Any]] = []
         self.eval_rows: list[dict[str, Any]] = []
@@ -164,6 +173,9 @@ class _Loop:
             t["act_s"] += t1 - t0
             t["env_s"] += t2 - t1
             t["learn_s"] += t3 - t2
+            if not records:
+                t["store_s"] += t3 - t2
+                t["store_steps"] += 1
             acc.add(reward, info)
             obs = next_obs
             self.log_updates(records, hp, first + b)
