@@ -47,7 +47,7 @@ check-lock: venv
 	$(BIN)/ugvbench check-lock
 
 test: lint check-lock
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist worksteal
 
 # the Ray backend against a real Ray head on 127.0.0.1, in a loopback-only network namespace
 # (Ray binds the machine's interface address otherwise); needs root or user namespaces
