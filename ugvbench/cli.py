@@ -706,13 +706,13 @@ def bench_train(
 ) -> None:
     """Time training on main per method, fit its costs, project its paper-scale run and the
     whole paper (on 1 and --workers cores)."""
-    from ugvbench.bench.train_bench import all_methods as every
+    from ugvbench.algos.registry import ALGORITHMS
     from ugvbench.bench.train_bench import paper_projection, run_train_bench
     from ugvbench.experiment.cost import TimingsError, load_timings, save_timing, timings_path
 
     if workers is not None and workers < 1:
         raise typer.BadParameter("must be at least 1", param_hint="--workers")
-    names = every() if all_methods else (algorithm or ["maddpg"])
+    names = list(ALGORITHMS) if all_methods else (algorithm or ["maddpg"])
     path = timings if timings is not None else timings_path()
     try:
         results = []

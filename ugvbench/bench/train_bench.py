@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from ugvbench.algos.registry import ALGORITHMS, get, make_config
+from ugvbench.algos.registry import get, make_config
 from ugvbench.env import scenario_config
 from ugvbench.experiment.cost import (
     estimate,
@@ -235,8 +235,3 @@ def paper_projection(timings: dict[str, Any], workers: int) -> dict[str, Any]:
         "wall_s": wall,
         "unpriced": sorted({r.algorithm for r, c in zip(runs, costs, strict=True) if c is None}),
     }
-
-
-def all_methods() -> list[str]:
-    """Every registered method, in the registry's order."""
-    return list(ALGORITHMS)
