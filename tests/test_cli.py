@@ -18,6 +18,8 @@ def test_help_lists_the_existing_commands_only():
         "run",
         "status",
         "report",
+        "export",
+        "verify",
         "check-lock",
         "diagnose",
     }

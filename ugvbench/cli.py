@@ -565,18 +565,44 @@ VerifyOpt = Annotated[
 ]
 
 
+def _bundle_status(root: Path) -> None:
+    """What a bundle holds: its runs per experiment and method (every file hashed)."""
+    from ugvbench.experiment.store import StoreError
+    from ugvbench.report.bundle import read_bundle, read_bundle_experiment
+
+    table = Table(title=f"results bundle {root} (ugvbench export)")
+    for col in ("experiment", "scale", "algorithm", "runs", "failed", "last ended"):
+        table.add_column(col)
+    try:
+        for name in sorted(read_bundle(root)["experiments"]):
+            part = read_bundle_experiment(root, name)
+            assert part is not None  # listed in the bundle file
+            for algo in sorted({m["algorithm"] for m in part.runs + part.failed}):
+                ms = [m for m in part.runs if m["algorithm"] == algo]
+                failed = sum(m["algorithm"] == algo for m in part.failed)
+                ended = max((str(m.get("ended", "")) for m in ms), default="")[:19]
+                row = [name, str(part.scale), escape(algo), str(len(ms)), str(failed), ended]
+                table.add_row(*row)
+    except (StoreError, OSError) as err:
+        _fail(err)
+    console.print(table)
+
+
 @app.command()
 def status(results: ResultsOpt = Path("results"), verify: VerifyOpt = True) -> None:
     """What the results store holds: runs per experiment and method, and their states (each
     file checked against the content hash its manifest records)."""
     from ugvbench.experiment.spec import valid_name
-    from ugvbench.experiment.store import ExperimentStore, StoreError
+    from ugvbench.experiment.store import BUNDLE_FILE, ExperimentStore, StoreError
 
     if not results.exists():
         console.print(f"{results}: no results yet")
         return
     if not results.is_dir():
         _fail(f"{results}: not a folder; --results names the folder of the results")
+    if (results / BUNDLE_FILE).exists():
+        _bundle_status(results)
+        return
     table = Table(title=f"results in {results}")
     for col in ("experiment", "algorithm", "complete", "failed", "not valid", "last ended"):
         table.add_column(col)
@@ -683,6 +709,80 @@ def report(
         f"wrote {len(made.figures)} figures ({n} files) and {made.documents[0].name}, "
         f"{made.documents[1].name} to {target}"
     )
+
+
+@app.command()
+def export(
+    experiments: Annotated[
+        list[str] | None,
+        typer.Argument(help="Experiments to export (default: every one stored)."),
+    ] = None,
+    results: ResultsOpt = Path("results"),
+    out: Annotated[Path, typer.Option(help="The bundle's folder (new, empty or a bundle).")] = Path(
+        "results/paper"
+    ),
+    scale: Annotated[
+        str | None, typer.Option(help="Scale to export (default: the largest one stored).")
+    ] = None,
+) -> None:
+    """Write the results bundle of a store: what the report reads of it (the training tables in
+    windows, evaluations, paths and manifests whole), small enough to commit; `ugvbench report
+    --results OUT` reads it as it reads the store."""
+    from ugvbench.experiment.spec import SpecError
+    from ugvbench.experiment.store import StoreError
+    from ugvbench.report.export import export_bundle
+
+    try:
+        made = export_bundle(results, out, experiments, scale)
+    except (SpecError, StoreError, ValueError) as err:
+        _fail(err)
+    for name, (at, runs) in made.experiments.items():
+        console.print(f"{name}: {runs} runs at the {at} scale")
+    console.print(f"wrote {made.path.parent} ({made.bytes / 1e6:.1f} MB)")
+
+
+@app.command()
+def verify(
+    bundle: Annotated[Path, typer.Argument(help="The bundle (e.g. results/paper).")],
+    results: ResultsOpt = Path("results"),
+    experiment: Annotated[
+        list[str] | None,
+        typer.Option("--experiment", "-e", help="Only these experiments (repeat)."),
+    ] = None,
+) -> None:
+    """Check the bundle against runs made again: every run of RESULTS that the bundle holds
+    (the same run id) must have the bundle's config and numbers (exit status 1 otherwise)."""
+    from ugvbench.experiment.spec import SpecError
+    from ugvbench.experiment.store import StoreError
+    from ugvbench.report.verify import verify_bundle
+
+    try:
+        checked = verify_bundle(bundle, results, experiment)
+    except (SpecError, StoreError, ValueError) as err:
+        _fail(err)
+    table = Table(title=f"runs of {results} against the bundle {bundle}")
+    kinds = [c.table for c in checked.runs[0].checks] if checked.runs else []
+    for col in ("experiment", "method", "seed", "run id", *kinds):
+        table.add_column(col)
+    for r in checked.runs:
+        marks = ["[green]equal[/]" if c.equal else "[red]differs[/]" for c in r.checks]
+        table.add_row(r.experiment, escape(r.algorithm), str(r.seed), r.run_id, *marks)
+    console.print(table)
+    for r in checked.runs:
+        for c in r.checks:
+            colour = "dim" if c.equal else "red"
+            console.print(f"[{colour}]{r.run_id} {c.table}: {escape(c.detail)}[/]", soft_wrap=True)
+    for line in checked.notes:
+        console.print(f"[yellow]{escape(line)}[/]", soft_wrap=True)
+    if not checked.runs:
+        _fail(
+            f"{results}: holds no run of the bundle; rerun one first, e.g. `ugvbench run "
+            f"main-comparison --scale paper -a maddpg --seeds 1 --results {results}`"
+        )
+    if not checked.equal:
+        console.print("[red]the bundle's numbers are not reproduced[/]")
+        raise typer.Exit(1)
+    console.print(f"[green]{len(checked.runs)} run(s) reproduce the bundle's numbers[/]")
 
 
 @bench_app.command("train")

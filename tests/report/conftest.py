@@ -28,14 +28,16 @@ def _tables(
     spread: float,
     tau: float = 15.0,
     worsening: bool = False,
+    length: int = EPISODES,
+    n_updates: int = UPDATES,
 ):
     """A run whose return climbs from -40 to ``level`` with time constant ``tau`` episodes
     (+ seeded noise of ``spread``); comm return, collisions, outside times and the critic loss
     improve over training (or, ``worsening``, the other way), with a seeded noise of 5%."""
     rng = np.random.default_rng([seed, zlib.crc32(algorithm.encode())])
-    ep = np.arange(EPISODES)
+    ep = np.arange(length)
     rise = 1.0 - np.exp(-ep / tau)
-    ret = -40.0 + (level + 40.0) * rise + rng.normal(0.0, spread, EPISODES)
+    ret = -40.0 + (level + 40.0) * rise + rng.normal(0.0, spread, length)
     trend = -rise if worsening else rise
 
     def noisy(x: np.ndarray) -> np.ndarray:
@@ -60,7 +62,7 @@ def _tables(
             "wall_s": ep * 0.01,
         }
     )
-    u, a = np.meshgrid(np.arange(UPDATES), np.arange(AGENTS), indexing="ij")
+    u, a = np.meshgrid(np.arange(n_updates), np.arange(AGENTS), indexing="ij")
     updates = pd.DataFrame(
         {
             "update": u.ravel(),
@@ -70,7 +72,7 @@ def _tables(
                 1.0 + 9.0 * np.exp(-u.ravel() / 5.0) if not worsening else np.exp(u.ravel() / 20)
             ),
             "actor_loss": -1.0,
-            "hp_actor_lr": np.where(u.ravel() < UPDATES // 2, 1e-4, 1.2e-4),
+            "hp_actor_lr": np.where(u.ravel() < n_updates // 2, 1e-4, 1.2e-4),
             "hp_critic_lr": 1e-3,
             "hp_tau": 0.01,
             "hp_batch_size": 512.0,
@@ -78,8 +80,8 @@ def _tables(
         }
     )
     rounds = []
-    for r, after in enumerate((0, 50, 100)):
-        share = after / EPISODES
+    for r, after in enumerate((0, length // 2, length)):
+        share = after / length
         for e in range(4):
             rounds.append(
                 {
@@ -144,10 +146,12 @@ def write_synthetic(
     worsening: bool = False,
     budget: int = EPISODES,
     tag: str = "",
+    n_updates: int = UPDATES,
 ) -> Path:
     """A synthetic store of the experiment's variants under ``root``: each method's final
     return near ``levels[m]``, reached with time constant ``taus[m]`` (default 15 episodes);
-    ``budget`` is the episodes recorded in the manifest, ``tag`` makes other run ids."""
+    ``budget`` is the episodes recorded in the manifest and in the tables (at least the
+    fixture's 100; ``n_updates`` gradient steps), ``tag`` makes other run ids."""
     spec = load_spec(experiment)
     store = ExperimentStore(root, experiment)
     store.check_schema(create=True)
@@ -162,7 +166,15 @@ def write_synthetic(
                 run_id = f"{experiment[:4]}-{variant.name}-{algorithm}-{seed}-{scale}{tag}"
                 run = PlannedRun(experiment, variant.name, algorithm, seed, cfg, run_id, scale)
                 ep, up, ev, tr = _tables(
-                    algorithm, variant.name, seed, level, spread, tau, worsening
+                    algorithm,
+                    variant.name,
+                    seed,
+                    level,
+                    spread,
+                    tau,
+                    worsening,
+                    max(budget, EPISODES),
+                    n_updates,
                 )
                 result = RunResult(ep, up, ev, tr, policy={}, timing={}, config={"env": env})
                 store.write_run(run, result, started="2026-01-01T00:00:00")

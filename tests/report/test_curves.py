@@ -42,6 +42,9 @@ def test_points_are_thinned_and_agents_averaged_and_unshared_x_dropped():
     df = _table(2, 500)
     c = learning_curve(df, "episode", "return", points=50)
     assert len(c.x) == 50 and c.x[0] == 0 and c.x[-1] == 499 and c.window == 10
+    assert c.span == 10  # episodes: one per point
+    spaced = df.assign(episode=df["episode"] * 120 + 119)  # windows of 120 episodes
+    assert learning_curve(spaced, "episode", "return", points=50).span == 1_200
     per_agent = pd.DataFrame(
         {
             "run_id": "r",

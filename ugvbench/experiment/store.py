@@ -137,6 +137,8 @@ TABLES: dict[str, list[str]] = {
     "evals": [*LABELS, "eval_round", "after_episodes", "eval_episode", *EPISODE_METRICS],
     "trajectories": [*LABELS, "eval_episode", "step", "entity", "index", "x", "y", "sir_db"],
 }
+#: The file that marks a folder as a results bundle (``ugvbench export``), which holds no store.
+BUNDLE_FILE = "bundle.json"
 #: Columns a stored file may lack (a learner added after it was written declares them).
 LEARNER_COLUMNS = frozenset(HYPERPARAMETERS) | frozenset(RECORD_EXTRAS)
 
@@ -145,7 +147,8 @@ class LockedError(StoreError):
     """Another sweep holds the results folder."""
 
 
-def _git_commit() -> str | None:
+def git_commit() -> str | None:
+    """The commit of the checkout this package runs from (None outside a git checkout)."""
     try:
         out = subprocess.run(
             ["git", "rev-parse", "HEAD"],
@@ -255,9 +258,16 @@ class ExperimentStore:
         self.skipped: dict[Path, str] = {}
 
     def _check_folder(self) -> None:
-        """``--results`` must be a folder, and the experiment's folders real ones."""
+        """``--results`` must be a folder (not a bundle), and the experiment's folders real
+        ones."""
         if self.root.exists() and not self.root.is_dir():
             raise StoreError(f"{self.root}: not a folder; --results names a folder")
+        bundle = self.root / BUNDLE_FILE
+        if bundle.exists() or bundle.is_symlink():
+            raise StoreError(
+                f"{self.root}: a results bundle (`ugvbench export` wrote {bundle}), not a store "
+                "of `ugvbench run`; runs are stored in another --results folder"
+            )
         for d in (self.dir, *(self.dir / k for k in KINDS)):
             if d.is_symlink() or (d.exists() and not d.is_dir()):
                 raise StoreError(
@@ -361,14 +371,14 @@ class ExperimentStore:
         m, why = self._load_manifest(self.path("manifests", run_id))
         if m is None:
             return RunState("missing") if why == "missing" else RunState("partial", why)
-        why = _manifest_problem(m)
+        why = manifest_problem(m)
         if why:
             return RunState("partial", why)
         if m.get("status") == "failed":
             return RunState("failed", str(m.get("error") or ""))
         if m.get("status") != "complete":
             return RunState("partial", f"manifest status {m.get('status')!r}")
-        for kind, entry in m["files"].items():  # checked by _manifest_problem
+        for kind, entry in m["files"].items():  # checked by manifest_problem
             p = self.path(kind, run_id)
             try:
                 if not verify:
@@ -399,7 +409,7 @@ class ExperimentStore:
                 "ugvbench": __version__,
             },
             "lock": lock_provenance(),
-            "git_commit": _git_commit(),
+            "git_commit": git_commit(),
             "host": socket.gethostname(),
             "started": started,
             "ended": datetime.now(UTC).isoformat(),
@@ -456,7 +466,7 @@ class ExperimentStore:
                 continue
             m, why = self._load_manifest(p)
             if m is not None:
-                why = _manifest_problem(m)
+                why = manifest_problem(m)
             if why:
                 if strict:
                     raise StoreError(
@@ -579,7 +589,7 @@ _FIELD_TYPES = {
 }
 
 
-def _manifest_problem(m: dict[str, Any]) -> str:
+def manifest_problem(m: dict[str, Any]) -> str:
     """Why a manifest is not one this version wrote ("" if it is): a field missing or of
     another type, a digest that its content does not give (the manifest was edited), or a
     method or seed that its run config contradicts."""

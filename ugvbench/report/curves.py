@@ -52,6 +52,9 @@ class Curve:
     high: np.ndarray
     runs: int
     window: int
+    #: The x span of the trailing mean: ``window`` points times their spacing (episodes or
+    #: gradient steps where the table is in windows, :mod:`ugvbench.report.windows`).
+    span: int = 0
 
 
 def learning_curve(
@@ -80,7 +83,8 @@ def learning_curve(
     values = smoothed(wide.to_numpy(), w)
     keep = np.unique(np.linspace(0, len(xs) - 1, min(points, len(xs))).round().astype(int))
     est, low, high = bootstrap_band(values[:, keep], seed=seed)
-    return Curve(label, xs[keep], est, low, high, runs=wide.shape[0], window=w)
+    spacing = int(np.median(np.diff(xs))) if len(xs) > 1 else 1
+    return Curve(label, xs[keep], est, low, high, wide.shape[0], w, span=w * max(1, spacing))
 
 
 def curves(

@@ -89,7 +89,7 @@ def _seeds_text(cs: Sequence[Curve]) -> str:
 
 
 def _band_text(cs: Sequence[Curve], unit: str) -> str:
-    windows = sorted({c.window for c in cs})
+    windows = sorted({c.span for c in cs})
     w = (
         f"{windows[0]} {unit}"
         if len(windows) == 1

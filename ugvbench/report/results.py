@@ -2,7 +2,10 @@
 
 The report reads the Parquet store only (it never trains, nor loads a learner): for each
 experiment the complete runs of one scale, their four tables, their manifests (versions,
-hosts, seeds) and what the experiment's spec expected but the folder lacks. A folder of another
+hosts, seeds) and what the experiment's spec expected but the folder lacks. The training
+tables are read at the report's resolution (:mod:`ugvbench.report.windows`: about 500 windows
+per run), and a bundle (:mod:`ugvbench.report.bundle`, what ``ugvbench export`` writes of a
+store) reads as the store it was exported from. A folder of another
 schema, an unreadable manifest or table of a complete run, or a table of foreign columns is a
 :class:`~ugvbench.experiment.store.StoreError` that names the file.
 """
@@ -27,6 +30,13 @@ from ugvbench.experiment.spec import (
     load_spec,
 )
 from ugvbench.experiment.store import TABLES, ExperimentStore, StoreError
+from ugvbench.report.bundle import (
+    BundleExperiment,
+    is_bundle,
+    read_bundle,
+    read_bundle_experiment,
+)
+from ugvbench.report.windows import windowed_episodes, windowed_updates
 
 __all__ = ["ExperimentResults", "Results", "check_results_root", "load_results", "trains"]
 
@@ -209,22 +219,68 @@ def _empty() -> dict[str, pd.DataFrame]:
     return {t: pd.DataFrame(columns=cols) for t, cols in TABLES.items()}
 
 
+def windowed(tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
+    """A store's tables at the report's resolution: episodes and updates in windows."""
+    return {
+        **tables,
+        "episodes": windowed_episodes(tables["episodes"]),
+        "updates": windowed_updates(tables["updates"]),
+    }
+
+
 def load_experiment(
     root: Path, name: str, scale: str | None = None, verify: bool = True
 ) -> ExperimentResults:
     """One experiment's complete runs at ``scale`` (by default the largest scale stored);
-    ``verify``: hash each table against its manifest."""
+    ``verify``: hash each table against its manifest (a bundle's files are always hashed)."""
     spec = _expected(name)
-    store = ExperimentStore(root, name)
-    if spec is None and not store.dir.is_dir():
-        raise SpecError(
-            f"{name}: no such experiment (no spec in experiments/, no folder {store.dir}); "
-            f"choose from {experiment_names()}"
-        )
     methods = list(spec.algorithms) if spec else []
     variants = [v.name for v in spec.variants] if spec else []
-    if not store.dir.is_dir():
+    loaded = (
+        _from_bundle(root, name, scale)
+        if is_bundle(root)
+        else _from_store(root, name, scale, verify)
+    )
+    if loaded is None and spec is None:
+        raise SpecError(
+            f"{name}: no such experiment (no spec in experiments/, no folder {Path(root) / name}); "
+            f"choose from {experiment_names()}"
+        )
+    if loaded is None:
         return ExperimentResults(name, scale, _empty(), [], methods, variants)
+    if not variants:  # no spec: expect what is stored
+        variants = sorted({m["scenario"] for m in loaded.runs})
+        methods = sorted({m["algorithm"] for m in loaded.runs})
+    chosen = loaded.scale
+    return ExperimentResults(
+        name=name,
+        scale=chosen,
+        tables=loaded.tables,
+        manifests=sorted(loaded.runs, key=lambda m: (m["scenario"], m["algorithm"], m["seed"])),
+        expected_methods=methods,
+        expected_variants=variants,
+        failed=loaded.failed,
+        other_scales=loaded.other_scales,
+        expected_seeds=spec.scales[chosen].seeds if spec and chosen in SCALES else None,
+        superseded=loaded.superseded,
+    )
+
+
+def _from_bundle(root: Path, name: str, scale: str | None) -> BundleExperiment | None:
+    """The bundle's experiment, or only the count of its runs where it is of another scale."""
+    loaded = read_bundle_experiment(root, name)
+    if loaded is None or scale is None or loaded.scale == scale:
+        return loaded
+    others = {**loaded.other_scales, str(loaded.scale): len(loaded.runs)}
+    others.pop(scale, None)  # the bundle holds no run of the requested scale
+    return BundleExperiment(name, scale, _empty(), [], other_scales=others)
+
+
+def _from_store(root: Path, name: str, scale: str | None, verify: bool) -> BundleExperiment | None:
+    """What the report reads of a store's experiment folder (None if there is none)."""
+    store = ExperimentStore(root, name)
+    if not store.dir.is_dir():
+        return None
     store.check_schema()
     manifests = store.manifests(strict=True)
     complete = [m for m in manifests if m.get("status") == "complete"]
@@ -236,21 +292,8 @@ def load_experiment(
     ids = {m["run_id"] for m in keep}
     tables = {t: store.read(t, strict=True, run_ids=ids, verify=verify) for t in TABLES}
     failed = [m for m in manifests if m.get("status") == "failed" and m.get("scale") == chosen]
-    if not variants:  # no spec: expect what is stored
-        variants = sorted({m["scenario"] for m in keep})
-        methods = sorted({m["algorithm"] for m in keep})
-    return ExperimentResults(
-        name=name,
-        scale=chosen,
-        tables=tables,
-        manifests=sorted(keep, key=lambda m: (m["scenario"], m["algorithm"], m["seed"])),
-        expected_methods=methods,
-        expected_variants=variants,
-        failed=failed,
-        other_scales={s: n for s, n in counts.items() if s != chosen},
-        expected_seeds=spec.scales[chosen].seeds if spec and chosen in SCALES else None,
-        superseded=superseded,
-    )
+    others = {s: n for s, n in counts.items() if s != chosen}
+    return BundleExperiment(name, chosen, windowed(tables), keep, failed, superseded, others)
 
 
 def load_results(
@@ -265,10 +308,10 @@ def load_results(
 
 
 def check_results_root(root: Path) -> None:
-    """A :class:`StoreError` unless ``root`` is a folder holding at least one experiment's
-    results (``<experiment>/store.json``): the report of a folder that does not exist, is a
-    file, or holds no experiment folder (e.g. a ``train --out`` folder) is an error, not an
-    empty report."""
+    """A :class:`StoreError` unless ``root`` is a bundle or a folder holding at least one
+    experiment's results (``<experiment>/store.json``): the report of a folder that does not
+    exist, is a file, or holds no experiment folder (e.g. a ``train --out`` folder) is an
+    error, not an empty report."""
     if not root.exists():
         raise StoreError(
             f"{root}: no such results folder; `ugvbench run EXPERIMENT --results {root}` "
@@ -276,6 +319,9 @@ def check_results_root(root: Path) -> None:
         )
     if not root.is_dir():
         raise StoreError(f"{root}: not a folder; --results names the folder of the results")
+    if is_bundle(root):
+        read_bundle(root)  # a bundle file of this format, unedited
+        return
     if not any((d / "store.json").is_file() for d in root.iterdir() if d.is_dir()):
         hint = (
             "; it holds one run of `ugvbench train --out`, whose files are read directly"

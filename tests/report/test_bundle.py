@@ -1,0 +1,191 @@
+"""The results bundle: exported from a store, read by the report as the store, and refused when
+it is damaged."""
+
+import json
+import os
+import re
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from ugvbench.cli import app
+from ugvbench.experiment.store import ExperimentStore, StoreError
+from ugvbench.report.build import make_report
+from ugvbench.report.bundle import BUNDLE_FILE, read_bundle, read_bundle_experiment
+from ugvbench.report.claims import check_claims
+from ugvbench.report.export import export_bundle
+from ugvbench.report.results import load_results
+from ugvbench.report.scores import final_scores
+
+from .conftest import ALL_TEN, FIVE, REFERENCES, write_synthetic
+
+EXPERIMENTS = ["main-comparison", "generalisation-1", "mobile-vs-fixed-bs"]
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Runs long enough to be windowed: 1,500 episodes (windows of 3), 600 gradient steps."""
+    root = tmp_path_factory.mktemp("store") / "results"
+    long = {"budget": 1_500, "n_updates": 600, "taus": dict.fromkeys(ALL_TEN, 300.0)}
+    write_synthetic(root, "main-comparison", {**ALL_TEN, **REFERENCES}, seeds=3, **long)
+    write_synthetic(root, "generalisation-1", {**FIVE, **REFERENCES}, seeds=3, **long)
+    write_synthetic(root, "mobile-vs-fixed-bs", {"ga-maddpg": 5.0}, seeds=3, **long)
+    # a second run of one seed, of a smaller budget: superseded, and listed so
+    write_synthetic(root, "generalisation-1", {"maddpg": 1.0}, seeds=1, budget=200, tag="-old")
+    return root
+
+
+@pytest.fixture(scope="module")
+def bundle(store: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("bundle") / "paper"
+    export_bundle(store, out)
+    return out
+
+
+def _size(folder: Path) -> int:
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+def test_the_bundle_reads_as_the_store(store, bundle):
+    assert _size(bundle) < _size(store) / 4
+    a, b = load_results(store, EXPERIMENTS), load_results(bundle, EXPERIMENTS)
+    for name in EXPERIMENTS:
+        ra, rb = a.experiments[name], b.experiments[name]
+        assert ra.manifests == rb.manifests and ra.scale == rb.scale == "small"
+        assert ra.superseded == rb.superseded and ra.other_scales == rb.other_scales
+        for table in ra.tables:
+            pd.testing.assert_frame_equal(
+                ra.tables[table].reset_index(drop=True), rb.tables[table].reset_index(drop=True)
+            )
+        assert len(rb.episodes) == len(ra.manifests) * 500  # windows, not episodes
+    assert a.missing() == b.missing() and any("several complete runs" in m for m in a.missing())
+    ev = final_scores(a.experiments["main-comparison"].evals)
+    assert ev.equals(final_scores(b.experiments["main-comparison"].evals))
+    claims = [(c.number, str(c.verdict), c.result, c.reason) for c in check_claims(a)]
+    assert claims == [(c.number, str(c.verdict), c.result, c.reason) for c in check_claims(b)]
+    assert {c[1] for c in claims} >= {"supported"}  # the claims are decided, not all missing
+
+
+def test_the_report_of_the_bundle_is_the_report_of_the_store(store, bundle, tmp_path):
+    pages = []
+    for root in (store, bundle):
+        make_report(root, tmp_path / root.name, EXPERIMENTS, formats=("png",), jobs=1)
+        text = (tmp_path / root.name / "report.md").read_text()
+        pages.append(re.sub(r"Results folder: \S+", "", text))
+    assert pages[0] == pages[1]
+    assert "trailing mean over 30 episodes" in pages[1]  # 10 windows of 3 episodes
+
+
+def test_export_is_repeatable_and_drops_what_is_no_longer_exported(store, bundle, tmp_path):
+    again = tmp_path / "again"
+    export_bundle(store, again)
+    for p in sorted(bundle.rglob("*")):
+        if p.is_file():
+            assert (again / p.relative_to(bundle)).read_bytes() == p.read_bytes(), p
+    export_bundle(store, again, ["main-comparison"])
+    assert sorted(read_bundle(again)["experiments"]) == ["main-comparison"]
+    assert not (again / "generalisation-1").exists()
+    assert load_results(again, ["generalisation-1"]).get("generalisation-1") is None
+
+
+def test_a_bundle_of_another_scale_reads_as_having_none_of_that_scale(bundle):
+    paper = load_results(bundle, ["main-comparison"], scale="paper").experiments["main-comparison"]
+    assert not paper.available and paper.other_scales == {"small": 39}
+
+
+def _copy(bundle: Path, to: Path) -> Path:
+    for p in bundle.rglob("*"):
+        if p.is_file():
+            (to / p.relative_to(bundle)).parent.mkdir(parents=True, exist_ok=True)
+            (to / p.relative_to(bundle)).write_bytes(p.read_bytes())
+    return to
+
+
+def test_a_damaged_bundle_is_refused_naming_the_file(bundle, tmp_path):
+    copy = _copy(bundle, tmp_path / "b")
+    table = copy / "main-comparison" / "evals.parquet"
+    data = bytearray(table.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    table.write_bytes(bytes(data))
+    with pytest.raises(StoreError, match=r"evals.parquet: its content is not what"):
+        load_results(copy, ["main-comparison"])
+    table.unlink()
+    with pytest.raises(StoreError, match=r"evals\.parquet: missing from the bundle"):
+        load_results(copy, ["main-comparison"])
+    os.symlink(bundle / "main-comparison" / "evals.parquet", table)
+    with pytest.raises(StoreError, match="a symbolic link"):
+        load_results(copy, ["main-comparison"])
+
+
+def test_an_edited_bundle_file_or_manifest_is_refused(bundle, tmp_path):
+    copy = _copy(bundle, tmp_path / "b")
+    meta = json.loads((copy / BUNDLE_FILE).read_text())
+    meta["experiments"]["main-comparison"]["scale"] = "paper"
+    (copy / BUNDLE_FILE).write_text(json.dumps(meta))
+    with pytest.raises(StoreError, match="the digest does not match"):
+        read_bundle(copy)
+    (copy / BUNDLE_FILE).write_text(json.dumps({**meta, "format": 99}))
+    with pytest.raises(StoreError, match="format 99"):
+        read_bundle(copy)
+    (copy / BUNDLE_FILE).write_text("[1, 2")
+    with pytest.raises(StoreError, match="unreadable bundle file"):
+        load_results(copy, ["main-comparison"])
+    # a manifest edited, the bundle re-hashed to vouch for it: the manifest's own digest fails
+    copy = _copy(bundle, tmp_path / "c")
+    path = copy / "generalisation-1" / "manifests.json"
+    doc = json.loads(path.read_text())
+    doc["runs"][0]["seed"] = 7
+    path.write_text(json.dumps(doc))
+    _rehash(copy, "generalisation-1", path)
+    with pytest.raises(StoreError, match=r"manifests\.json: run .* of 'runs'"):
+        read_bundle_experiment(copy, "generalisation-1")
+
+
+def _rehash(root: Path, name: str, path: Path) -> None:
+    import hashlib
+
+    from ugvbench.experiment.store import manifest_digest
+
+    meta = json.loads((root / BUNDLE_FILE).read_text())
+    data = path.read_bytes()
+    meta["experiments"][name]["files"]["manifests"] = {
+        "sha256": hashlib.sha256(data).hexdigest(),
+        "bytes": len(data),
+    }
+    meta["digest"] = manifest_digest(meta)
+    (root / BUNDLE_FILE).write_text(json.dumps(meta))
+
+
+def test_export_and_run_keep_bundles_and_stores_apart(store, bundle, tmp_path):
+    with pytest.raises(StoreError, match="a bundle already"):
+        export_bundle(bundle, tmp_path / "x")
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    with pytest.raises(StoreError, match="not a bundle"):
+        export_bundle(store, tmp_path / "other")
+    with pytest.raises(StoreError, match="the store itself"):
+        export_bundle(store, store)
+    with pytest.raises(StoreError, match="a results bundle"):
+        ExperimentStore(bundle, "main-comparison").check_schema(create=True)
+    with pytest.raises(StoreError, match="no complete run"):
+        export_bundle(store, tmp_path / "y", ["validation-spread"])
+
+
+def test_cli_export_and_report_of_the_bundle(store, tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "paper"
+    r = runner.invoke(app, ["export", "--results", str(store), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "main-comparison: 39 runs at the small scale" in r.output and "MB)" in r.output
+    r = runner.invoke(app, ["export", "--results", str(tmp_path / "none"), "--out", str(out)])
+    assert r.exit_code == 2 and "no such results folder" in r.output
+    r = runner.invoke(app, ["run", "main-comparison", "--scale", "smoke", "--results", str(out)])
+    assert r.exit_code == 2 and "a results bundle" in r.output
+    r = runner.invoke(app, ["status", "--results", str(out)])
+    assert r.exit_code == 0 and "results bundle" in r.output
+    assert re.search(r"generalisation-1 .*small .*maddpg .*3 ", r.output), r.output
+    (out / "main-comparison" / "updates.parquet").write_bytes(b"PAR1")
+    r = runner.invoke(app, ["status", "--results", str(out)])
+    assert r.exit_code == 2 and "updates.parquet: its content is not what" in r.output

@@ -1,0 +1,178 @@
+"""``ugvbench verify``: check a bundle against runs made again, so a reader can test its honesty.
+
+A run is a pure function of its config and seed, and its id is a content hash of the config:
+rerunning a cell of the bundle (``ugvbench run main-comparison --scale paper -a maddpg --seeds 1
+--results CHECK``) stores a run of the same id. :func:`verify_bundle` finds the bundle's runs
+in that store and compares, per run:
+
+- the config: the run config and the resolved config (hyperparameters, environment) of the two
+  manifests must be equal;
+- the updates, evaluations, final-evaluation paths and weights: the sha256 of the new files
+  against those the bundle's manifest recorded of the original run's files, full resolution;
+- the episodes (whose ``wall_s`` column is a clock and differs): the new run's windowed table
+  against the bundle's, every column but the wall-clock ones, exactly; and where a file's hash
+  differed, its table at the bundle's resolution too, to say which column differs and by how
+  much.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ugvbench.experiment.run_files import StoreError
+from ugvbench.experiment.runner import WALL_COLUMNS
+from ugvbench.experiment.store import TABLES, ExperimentStore
+from ugvbench.report.bundle import bundle_columns, read_bundle, read_bundle_experiment
+from ugvbench.report.results import windowed
+
+__all__ = ["RunCheck", "TableCheck", "Verification", "verify_bundle"]
+
+#: What is compared by content hash (full resolution), what only at the bundle's resolution.
+HASHED = ("updates", "evals", "trajectories", "policies")
+
+
+@dataclass(frozen=True)
+class TableCheck:
+    """One file of one run: equal or not, and how it was compared or where it differs."""
+
+    table: str
+    equal: bool
+    detail: str
+
+
+@dataclass(frozen=True)
+class RunCheck:
+    """One run of the bundle, made again."""
+
+    experiment: str
+    scenario: str
+    algorithm: str
+    seed: int
+    run_id: str
+    checks: list[TableCheck]
+
+    @property
+    def equal(self) -> bool:
+        """Whether everything compared is equal."""
+        return all(c.equal for c in self.checks)
+
+
+@dataclass
+class Verification:
+    """The runs compared, and what could not be."""
+
+    runs: list[RunCheck] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def equal(self) -> bool:
+        """Whether at least one run was compared and every one is equal."""
+        return bool(self.runs) and all(r.equal for r in self.runs)
+
+
+def _difference(table: str, new: pd.DataFrame, old: pd.DataFrame) -> TableCheck:
+    """``new`` against ``old`` (rows of one run at the bundle's resolution), wall clocks aside."""
+    columns = [c for c in bundle_columns(table) if c not in WALL_COLUMNS]
+    new = new[columns].reset_index(drop=True)
+    old = old[columns].reset_index(drop=True)
+    if new.shape != old.shape:
+        return TableCheck(table, False, f"{len(new)} rows, the bundle has {len(old)}")
+    differing = []
+    for c in columns:
+        a, b = new[c], old[c]
+        if a.dtype.kind == "f" or b.dtype.kind == "f":
+            x, y = a.to_numpy(np.float64), b.to_numpy(np.float64)
+            same = (x == y) | (np.isnan(x) & np.isnan(y))
+            if not same.all():
+                gap = np.nanmax(np.abs(x - y)) if np.isfinite(x - y).any() else np.inf
+                differing.append(f"{c} ({int((~same).sum())} rows, max |diff| {gap:.3g})")
+        elif not a.astype(object).equals(b.astype(object)):
+            differing.append(f"{c} ({int((a.astype(object) != b.astype(object)).sum())} rows)")
+    if differing:
+        return TableCheck(table, False, "differs: " + "; ".join(differing))
+    clocks = [c for c in WALL_COLUMNS if c in bundle_columns(table)]
+    aside = f", {', '.join(clocks)} aside" if clocks else ""
+    return TableCheck(table, True, f"equal at the bundle's resolution ({len(new)} rows{aside})")
+
+
+def _check_run(
+    store: ExperimentStore, mine: dict, theirs: dict, bundled: dict[str, pd.DataFrame]
+) -> list[TableCheck]:
+    run_id = mine["run_id"]
+    checks = []
+    same_config = (
+        mine["run_config"] == theirs["run_config"] and mine["resolved"] == theirs["resolved"]
+    )
+    checks.append(
+        TableCheck(
+            "config",
+            same_config,
+            "run config and resolved config equal"
+            if same_config
+            else "the run or resolved config differs from the bundle's manifest",
+        )
+    )
+    new = windowed({t: store.read(t, strict=True, run_ids={run_id}) for t in TABLES})
+    for kind in ("episodes", *HASHED):
+        if kind in HASHED and mine["files"][kind]["sha256"] == theirs["files"][kind]["sha256"]:
+            digest = mine["files"][kind]["sha256"][:12]
+            detail = f"identical to the original run's file (sha256 {digest})"
+            checks.append(TableCheck(kind, True, detail))
+        elif kind == "policies":
+            checks.append(
+                TableCheck(kind, False, "the weights' sha256 differs from the original's")
+            )
+        else:
+            old = bundled[kind][bundled[kind]["run_id"] == run_id]
+            check = _difference(kind, new[kind], old)
+            if kind in HASHED:  # equal at the bundle's resolution, yet not the same file
+                check = TableCheck(
+                    kind, False, f"sha256 differs from the original's; {check.detail}"
+                )
+            checks.append(check)
+    return checks
+
+
+def verify_bundle(
+    bundle: Path, results: Path, experiments: Sequence[str] | None = None
+) -> Verification:
+    """Compare the runs of the store at ``results`` that the bundle at ``bundle`` also holds
+    (of ``experiments``, default all of the bundle's) with the bundle's records of them."""
+    meta = read_bundle(bundle)
+    names = list(experiments) if experiments else sorted(meta["experiments"])
+    out = Verification()
+    for name in names:
+        part = read_bundle_experiment(bundle, name)
+        if part is None:
+            raise StoreError(
+                f"{name}: not an experiment of the bundle {bundle} (it holds "
+                f"{sorted(meta['experiments'])})"
+            )
+        store = ExperimentStore(results, name)
+        if not store.dir.is_dir():
+            out.notes.append(f"{name}: no runs in {results}")
+            continue
+        store.check_schema()
+        theirs = {m["run_id"]: m for m in part.runs}
+        mine = [m for m in store.manifests(strict=True) if m.get("status") == "complete"]
+        for m in mine:
+            if m["run_id"] not in theirs:
+                out.notes.append(
+                    f"{name}: run {m['run_id']} ({m['algorithm']} seed {m['seed']}, "
+                    f"{m['scale']} scale) is not a run of the bundle (another config or seed)"
+                )
+                continue
+            checks = _check_run(store, m, theirs[m["run_id"]], part.tables)
+            labels = (m["scenario"], m["algorithm"], int(m["seed"]), m["run_id"])
+            out.runs.append(RunCheck(name, *labels, checks))
+        done = {r.run_id for r in out.runs if r.experiment == name}
+        if len(theirs) > len(done):
+            out.notes.append(
+                f"{name}: {len(theirs) - len(done)} of the bundle's {len(theirs)} runs not rerun"
+            )
+    return out
