@@ -671,12 +671,16 @@ def report(
         ),
     ] = None,
     verify: VerifyOpt = True,
+    readme: Annotated[
+        Path | None,
+        typer.Option(help="Also write the claims table and Fig. 6 into this README's block."),
+    ] = None,
 ) -> None:
     """Every figure and the paper's claims, from the stored results alone (every table read
     is first checked against the content hash its manifest records)."""
     from ugvbench.experiment.spec import SpecError
     from ugvbench.experiment.store import StoreError
-    from ugvbench.report.build import make_report
+    from ugvbench.report.build import FIG6, make_report, readme_block, write_readme_block
 
     target = out if out is not None else results / "report"
     try:
@@ -709,6 +713,13 @@ def report(
         f"wrote {len(made.figures)} figures ({n} files) and {made.documents[0].name}, "
         f"{made.documents[1].name} to {target}"
     )
+    if readme is not None:
+        figure = os.path.relpath(target / f"{FIG6}.png", readme.resolve().parent)
+        try:
+            write_readme_block(readme, readme_block(made, str(results), figure))
+        except (OSError, ValueError) as err:
+            _fail(err)
+        console.print(f"wrote the claims block of {readme}")
 
 
 @app.command()

@@ -145,3 +145,26 @@ def test_the_lock_list_tells_matched_differing_and_unrecorded_runs():
         "(numpy: 2 installed, ...) (1 run)"
     )
     assert _locks([]) == "-"
+
+
+def test_cli_report_writes_the_readme_claims_block(full_results, tmp_path):
+    from ugvbench.report.build import README_BEGIN, README_END
+
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# title\n\nbefore\n\n{README_BEGIN}\nold text\n{README_END}\n\nafter\n")
+    runner = CliRunner()
+    args = ["report", "main-comparison", "--results", str(full_results), "--format", "png"]
+    r = runner.invoke(app, [*args, "--out", str(tmp_path / "r"), "--readme", str(readme)])
+    assert r.exit_code == 0, r.output
+    text = readme.read_text()
+    assert text.startswith("# title\n\nbefore\n\n") and text.endswith(f"{README_END}\n\nafter\n")
+    assert "old text" not in text and "| 1 | main-comparison |" in text
+    assert "**supported**" in text and "![Fig. 6 analogue" in text
+    assert "(r/fig06-return-all-methods.png)" in text  # relative to the README
+    assert "experiment generalisation-1 is missing" in text  # not asked for: its claims say so
+    again = text
+    r = runner.invoke(app, [*args, "--out", str(tmp_path / "r"), "--readme", str(readme)])
+    assert readme.read_text() == again  # the same results write the same block
+    readme.write_text("no block here\n")
+    r = runner.invoke(app, [*args, "--out", str(tmp_path / "r"), "--readme", str(readme)])
+    assert r.exit_code == 2 and "no claims block to replace" in r.output

@@ -189,3 +189,22 @@ def test_cli_export_and_report_of_the_bundle(store, tmp_path):
     (out / "main-comparison" / "updates.parquet").write_bytes(b"PAR1")
     r = runner.invoke(app, ["status", "--results", str(out)])
     assert r.exit_code == 2 and "updates.parquet: its content is not what" in r.output
+
+
+def test_windows_change_no_verdict_of_the_per_episode_tables(store):
+    """The claims of the windowed tables (the report's) against those of every episode and
+    gradient step: the same verdicts; a time to a level differs by less than a window."""
+    import dataclasses
+
+    windowed = load_results(store, EXPERIMENTS)
+    raw = load_results(store, EXPERIMENTS)
+    for name, res in raw.experiments.items():
+        s = ExperimentStore(store, name)
+        ids = {m["run_id"] for m in res.manifests}
+        tables = {t: s.read(t, run_ids=ids) for t in ("episodes", "updates")}
+        raw.experiments[name] = dataclasses.replace(res, tables={**res.tables, **tables})
+    assert len(raw.experiments["main-comparison"].episodes) == 39 * 1_500
+    a, b = check_claims(windowed), check_claims(raw)
+    assert [str(c.verdict) for c in a] == [str(c.verdict) for c in b]
+    hits = [re.findall(r"GA-MADDPG (\d+) \[", c.result) for c in (a[1], b[1])]
+    assert hits[0] and abs(int(hits[0][0]) - int(hits[1][0])) < 3, (a[1].result, b[1].result)

@@ -47,6 +47,14 @@ def test_episodes_to_threshold_counts_episodes_and_flags_runs_that_never_reach_i
     assert out.loc["r1", "score"] == 5 and not bool(out.loc["r1", "reached"])
 
 
+def test_on_windows_of_episodes_the_trailing_mean_spans_episodes_and_the_count_is_the_budget():
+    windowed = _episodes([0, 0, 4, 4, 4]).assign(episode=lambda d: d["episode"] * 100 + 99)
+    out = episodes_to_threshold(windowed, threshold=3.0, window=200)  # 2 windows of 100
+    assert out["score"].item() == 400 and bool(out["reached"].item())
+    never = episodes_to_threshold(windowed, threshold=9.0, window=200)
+    assert never["score"].item() == 500 and not bool(never["reached"].item())
+
+
 def test_one_lucky_episode_before_a_full_window_is_not_a_level():
     ep = _episodes([9, 0, 0, 0, 9, 9])  # 3-episode means: (9, 4.5,) 3, 0, 3, 6
     assert episodes_to_threshold(ep, threshold=5.0, window=3)["score"].item() == 6

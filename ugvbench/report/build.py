@@ -434,3 +434,53 @@ def _draw_all(
 
 def _image(stem: str, title: str, caption: str, fmts: Sequence[str]) -> Image:
     return Image(title, f"{stem}.png", caption, [f"{stem}.{f}" for f in fmts if f != "png"])
+
+
+#: The figure the README's block shows (Fig. 6).
+FIG6 = "fig06-return-all-methods"
+#: The markers of the README's block that :func:`readme_block` fills.
+README_BEGIN = "<!-- paper-claims:begin (written by `ugvbench report --readme`; do not edit) -->"
+README_END = "<!-- paper-claims:end -->"
+
+
+def readme_block(made: ReportOutput, results: str, figure: str) -> str:
+    """The README's claims block: the claims table of a report (claim, the paper says, what
+    the results give with their 95% intervals, verdict), what it was read from and what is
+    missing, and the image ``figure`` (a link, Fig. 6)."""
+    rows = [
+        [str(c.number), c.experiment, c.paper, c.result, f"**{c.verdict}**: {c.reason}"]
+        for c in made.claims
+    ]
+    header = ["#", "experiment", "the paper says", "we measured (IQM [95% interval])", "verdict"]
+    lines = [
+        README_BEGIN,
+        f"Read from `ugvbench report --results {results}`. {VERDICT_RULE}",
+        "",
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+        *("| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows),
+        "",
+    ]
+    if made.missing:
+        lines += [
+            f"Missing from {results} ({len(made.missing)}; the report lists them):",
+            "",
+            *(f"- {m}" for m in made.missing),
+            "",
+        ]
+    if FIG6 in made.figures:
+        lines += [f"![Fig. 6 analogue: the return of every method]({figure})", ""]
+    return "\n".join([*lines, README_END]) + "\n"
+
+
+def write_readme_block(path: Path, block: str) -> None:
+    """Replace the block between :data:`README_BEGIN` and :data:`README_END` in ``path``."""
+    text = Path(path).read_text()
+    start, end = text.find(README_BEGIN), text.find(README_END)
+    if start < 0 or end < start:
+        raise ValueError(
+            f"{path}: no claims block to replace; add the two lines {README_BEGIN!r} and "
+            f"{README_END!r} where the claims table belongs"
+        )
+    new = text[:start] + block.removesuffix("\n") + text[end + len(README_END) :]
+    atomic_write(Path(path), lambda p: p.write_text(new))

@@ -79,14 +79,18 @@ def episodes_to_threshold(
 ) -> pd.DataFrame:
     """Per run, the episode count at which the ``window``-episode trailing mean of ``metric``
     first reaches ``threshold`` (full windows only); ``reached`` is False (and the score the
-    budget) if never."""
+    budget) if never. On a windowed table (:mod:`ugvbench.report.windows`: a row per window of
+    episodes, ``episode`` its last) the trailing mean spans ``window`` episodes' worth of rows
+    and the count is the hit row's last episode."""
     rows = []
     for labels, g in episodes.sort_values("episode").groupby(RUN_LABELS, observed=True):
-        curve = smoothed(g[metric].to_numpy(), window)
-        first = min(window, len(curve)) - 1  # only full windows: one lucky episode is no level
+        budget = int(g["episode"].iloc[-1]) + 1
+        points = max(1, round(window * len(g) / budget))  # rows of the trailing mean
+        curve = smoothed(g[metric].to_numpy(), points)
+        first = min(points, len(curve)) - 1  # only full windows: one lucky episode is no level
         hit = np.flatnonzero(curve[first:] >= threshold) + first
         reached = hit.size > 0
-        score = int(g["episode"].iloc[hit[0]]) + 1 if reached else len(g)
+        score = int(g["episode"].iloc[hit[0]]) + 1 if reached else budget
         rows.append(
             {**dict(zip(RUN_LABELS, labels, strict=True)), "score": score, "reached": reached}
         )
