@@ -614,6 +614,9 @@ def status(results: ResultsOpt = Path("results"), verify: VerifyOpt = True) -> N
     for exp_dir in folders:
         if (exp_dir / "report.md").exists() and not (exp_dir / "store.json").exists():
             continue  # `ugvbench report`'s own folder
+        if (exp_dir / BUNDLE_FILE).is_file():
+            notes.append(f"{exp_dir}: a results bundle (`ugvbench status --results {exp_dir}`)")
+            continue
         if not valid_name(exp_dir.name) or not (exp_dir / "store.json").is_file():
             notes.append(f"skipped {exp_dir}: not a results folder of ugvbench (no store.json)")
             continue

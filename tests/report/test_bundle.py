@@ -186,6 +186,8 @@ def test_cli_export_and_report_of_the_bundle(store, tmp_path):
     r = runner.invoke(app, ["status", "--results", str(out)])
     assert r.exit_code == 0 and "results bundle" in r.output
     assert re.search(r"generalisation-1 .*small .*maddpg .*3 ", r.output), r.output
+    r = runner.invoke(app, ["status", "--results", str(tmp_path)])  # the bundle's parent
+    assert r.exit_code == 0 and re.search(r"paper: a results\s+bundle", r.output), r.output
     (out / "main-comparison" / "updates.parquet").write_bytes(b"PAR1")
     r = runner.invoke(app, ["status", "--results", str(out)])
     assert r.exit_code == 2 and "updates.parquet: its content is not what" in r.output

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from ugvbench.report.build import FIG6, make_report, readme_block
-from ugvbench.report.bundle import read_bundle
+from ugvbench.report.bundle import BUNDLE_FILE, experiment_files, read_bundle
 from ugvbench.report.figures import FIGURES
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -28,7 +28,13 @@ def test_the_bundle_is_committed_and_small():
         "mobile-vs-fixed-bs",
     }
     assert all(e["scale"] == "paper" for e in meta["experiments"].values())
-    size = sum(p.stat().st_size for p in BUNDLE.rglob("*") if p.is_file())
+    # what git holds of it: the bundle's files, the report's markdown and PNGs
+    files = [
+        BUNDLE / BUNDLE_FILE,
+        *(BUNDLE / f for n in meta["experiments"] for f in experiment_files(n)),
+    ]
+    files += [*(BUNDLE / "report").glob("*.png"), BUNDLE / "report" / "report.md"]
+    size = sum(p.stat().st_size for p in files)
     assert size < 30e6, f"results/paper holds {size / 1e6:.1f} MB"
 
 
