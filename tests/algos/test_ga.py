@@ -289,3 +289,19 @@ def test_controller_validation(kwargs: dict, field: str) -> None:
     args = {"population": POP, "low": LOW, "high": HIGH, "integer": INTEGER, **kwargs}
     with pytest.raises(ValueError, match=field):
         GeneticController(**args)
+
+
+def test_random_search_draws_log_uniformly_within_the_bounds() -> None:
+    ga = controller(seed=3)
+    ga.record(1.0)
+    drawn = np.array([ga.resample() for _ in range(400)])
+    assert ga.generation == 400 and ga.active == 0 and ga.counts.sum() == 0
+    assert np.all((drawn >= LOW) & (drawn <= HIGH))
+    assert np.all(drawn[:, 2] == np.rint(drawn[:, 2]))  # the integer gene
+    # log-uniform: the median near the geometric middle of the bounds, not the arithmetic one
+    middle = np.sqrt(LOW * HIGH)
+    assert np.allclose(np.median(drawn[:, :2], axis=0), middle[:2], rtol=0.35)
+    assert np.median(drawn[:, 0]) < 0.1 * (LOW[0] + HIGH[0]) / 2
+    again = controller(seed=3)
+    again.record(1.0)
+    np.testing.assert_array_equal(drawn[:5], [again.resample() for _ in range(5)])

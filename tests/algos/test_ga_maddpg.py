@@ -243,6 +243,56 @@ def test_on_genome_zero_alone_it_trains_exactly_as_maddpg() -> None:
     np.testing.assert_array_equal(ga["return"].to_numpy(), plain["return"].to_numpy())
 
 
+def test_the_frozen_genome_is_maddpg_bit_for_bit() -> None:
+    """The ablation's frozen GA-MADDPG (issue 17) through generations: the same returns,
+    losses, evaluations and weights as MADDPG at the same seed."""
+
+    def result(algorithm: str, **overrides):
+        cfg = RunConfig(
+            algorithm=algorithm,
+            seed=5,
+            episodes=96,
+            num_envs=16,
+            eval_every=48,
+            eval_episodes=2,
+            env_overrides=REDUCED,
+            algo_overrides={**FAST, "learning_starts": 400, **overrides},
+        )
+        return run(cfg)
+
+    ga = result("ga-maddpg", fitness="frozen", update_population_rate=20)  # 4 generations due
+    plain = result("maddpg")
+    assert len(plain.updates) > 0
+    np.testing.assert_array_equal(ga.episodes["return"], plain.episodes["return"])
+    for column in ("critic_loss", "actor_loss"):
+        np.testing.assert_array_equal(ga.updates[column], plain.updates[column])
+    np.testing.assert_array_equal(ga.evals["return"], plain.evals["return"])
+    assert ga.policy.keys() == plain.policy.keys()
+    for key, value in plain.policy.items():
+        assert torch.equal(ga.policy[key], value), key
+    # the genome never moved: Table 1's values on every step
+    assert ga.updates["hp_actor_lr"].nunique() == 1
+
+
+def test_random_search_holds_one_drawn_genome_per_generation() -> None:
+    learner = make(fitness="random", update_population_rate=10)
+    start = genome_dict(learner)
+    learner.update(batch())
+    assert genome_dict(learner) == start and learner.ga.counts.sum() == 0  # no rotation
+    seen = []
+    for done in range(5, 61, 5):
+        learner.end_episodes(done, np.zeros(5))
+        seen.append(learner.hyperparameters())
+    assert learner.ga.generation == 6
+    assert seen[0] == start  # 5 episodes: no generation yet
+    drawn = {tuple(sorted(h.items())) for h in seen[1:]}
+    assert len(drawn) == 6 and tuple(sorted(start.items())) not in drawn
+    assert seen[1] == seen[2] and seen[2] != seen[3]  # changes only when a generation is due
+    low, high = np.array(learner.config.bounds).T
+    genome = learner.ga.genome
+    assert np.all((genome >= low) & (genome <= high))
+
+
 def test_runs_rotate_genomes_every_measure_steps_and_are_deterministic() -> None:
     episodes, updates = small_run("ga-maddpg", 128, update_population_rate=40, measure_steps=3)
     again, again_updates = small_run("ga-maddpg", 128, update_population_rate=40, measure_steps=3)

@@ -238,6 +238,19 @@ class GeneticController:
         self.active = int(self.rng.choice(fewest))
         return self.genome
 
+    def resample(self) -> np.ndarray:
+        """Random search in place of a generation: a new population drawn log-uniformly within
+        the bounds (integer genes rounded), genome 0 active; returns it. No record is used."""
+        self.generation += 1
+        u = self.rng.random(self.population.shape)
+        pop = self.low * (self.high / self.low) ** u  # log-uniform within [low, high]
+        pop = np.where(self.integer, np.clip(np.rint(pop), self.low, self.high), pop)
+        self.population = pop
+        self.sums = np.zeros(len(pop))
+        self.counts = np.zeros(len(pop), dtype=np.int64)
+        self.active = 0
+        return self.genome
+
     def evolve(self) -> np.ndarray:
         """One generation; returns the new active genome, the best elite (module docstring)."""
         measured = self.counts > 0

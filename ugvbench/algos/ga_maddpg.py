@@ -18,9 +18,17 @@ and the best elite is active first. Switching genomes keeps the optimisers' stat
 lr changes). Each update record carries the genes in force for its step (``hp_<name>``); the
 episodes table gives the genome in force when each batch of episodes began.
 
-Ablation: ``fitness="return"`` weights a genome by the mean return of the episodes it was
-active in (PBT-style), the reward-based fitness the paper argues falls into local optima; the
-genome then rotates after every batch of episodes, which its returns measure.
+Ablations (issue 17; ``fitness``):
+
+- ``"return"`` weights a genome by the mean return of the episodes it was active in
+  (PBT-style), the reward-based fitness the paper argues falls into local optima; the genome
+  then rotates after every batch of episodes, which its returns measure;
+- ``"frozen"``: genome 0 (the config's values) for the whole run, no rotation, no generation:
+  MADDPG itself, bit for bit (the contribution is still measured and recorded, which changes
+  no parameter);
+- ``"random"``: random search with the same bounds and cadence: every generation a genome drawn
+  log-uniformly within the bounds (:meth:`~ugvbench.algos.ga.GeneticController.resample`)
+  holds for the whole generation; nothing is measured or selected.
 
 The paper's Table 2 (the initial population) is missing from its text: by default the eight
 genomes of :data:`SPREAD` around the config's own values (Table 1's) [C]. The learner starts
@@ -40,8 +48,10 @@ from ugvbench.algos.core import Batch
 from ugvbench.algos.ga import GeneticController
 from ugvbench.algos.maddpg import MADDPG, MADDPGConfig
 
-__all__ = ["GAMADDPG", "GENES", "SPREAD", "GAMADDPGConfig", "spread_population"]
+__all__ = ["FITNESSES", "GAMADDPG", "GENES", "SPREAD", "GAMADDPGConfig", "spread_population"]
 
+#: What weights a genome: the paper's update contribution, or an ablation (module docstring).
+FITNESSES = ("update", "return", "frozen", "random")
 #: The genome's genes, in order: MADDPG's adaptable hyperparameters.
 GENES = ("actor_lr", "critic_lr", "tau", "batch_size", "noise_std")
 
@@ -75,7 +85,9 @@ class GAMADDPGConfig(MADDPGConfig):
 
     update_population_rate: int = 100  # [P Table 1] episodes per generation
     measure_steps: int = 1  # [C] gradient steps a genome stays active before the next is measured
-    fitness: str = "update"  # [P 1] "update" (contribution) | "return" (ablation, PBT-style)
+    fitness: str = (
+        "update"  # [P 1] "update" (contribution) | ablations: "return", "frozen", "random"
+    )
     population: tuple[tuple[float, ...], ...] | None = None  # [C] None: SPREAD around the config
     elite: int = 2  # [C] genomes that survive a generation unchanged
     mutation_prob: float = 0.05  # [C] per gene; the paper: "a very low probability"
@@ -97,8 +109,8 @@ class GAMADDPGConfig(MADDPGConfig):
             )
         if int(self.measure_steps) != self.measure_steps or self.measure_steps < 1:
             raise ValueError(f"measure_steps: must be an integer >= 1, got {self.measure_steps}")
-        if self.fitness not in ("update", "return"):
-            raise ValueError(f"fitness: must be 'update' or 'return', got {self.fitness!r}")
+        if self.fitness not in FITNESSES:
+            raise ValueError(f"fitness: must be one of {FITNESSES}, got {self.fitness!r}")
         for gene in GENES:
             lo, hi = getattr(self, f"{gene}_bounds")
             if not 0 < lo < hi:
@@ -197,15 +209,22 @@ class GAMADDPG(MADDPG):
 
     # --- generations -----------------------------------------------------------------------
     def end_episodes(self, episodes_done: int, returns: np.ndarray) -> list[UpdateRecord]:
-        """Record returns (``fitness="return"``); one generation per multiple of
-        ``update_population_rate`` that ``episodes_done`` has crossed, then switch genome."""
-        if self.config.fitness == "return":
+        """Record returns (``fitness="return"``); one generation (``"random"``: a new random
+        genome) per multiple of ``update_population_rate`` that ``episodes_done`` has crossed,
+        then switch genome; ``"frozen"`` never switches."""
+        fitness = self.config.fitness
+        if fitness == "frozen":
+            return []
+        if fitness == "return":
             self.ga.record(returns)
         due = episodes_done // self.config.update_population_rate - self.ga.generation
         for _ in range(due):
-            self.ga.evolve()
+            if fitness == "random":
+                self.ga.resample()
+            else:
+                self.ga.evolve()
         if due > 0:
             self._use(self.ga.genome)
-        elif self.config.fitness == "return":
+        elif fitness == "return":
             self._use(self.ga.rotate())
         return []
