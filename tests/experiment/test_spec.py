@@ -308,3 +308,67 @@ def test_the_run_matrix_is_bounded_before_it_is_built(tmp_path, monkeypatch):
     monkeypatch.setattr("ugvbench.experiment.spec.RunConfig", None)  # nothing may be built
     with pytest.raises(SpecError, match=r"13,000 runs .* more than 10,000"):
         plan_runs(many, "smoke", seeds=1_000)
+
+
+ABLATION = """
+name = "ablation"
+algorithms = ["ga-maddpg", "maddpg"]
+
+[[variants]]
+name = "update-fitness"
+scenario = "main"
+
+[[variants]]
+name = "return-fitness"
+scenario = "main"
+algo = { fitness = "return" }
+
+[scales.paper]
+episodes = 100
+seeds = 1
+
+[scales.small]
+episodes = 16
+seeds = 1
+
+[scales.smoke]
+episodes = 16
+seeds = 2
+[scales.smoke.method_overrides.ga-maddpg]
+fitness = "random"
+"""
+
+
+def test_a_variant_sets_method_fields_after_the_scale_for_the_methods_that_have_them(tmp_path):
+    spec = load_spec(
+        str(_write(tmp_path, ABLATION.replace('"ga-maddpg", "maddpg"', '"ga-maddpg"')))
+    )
+    runs = plan_runs(spec, "smoke")
+    assert len({r.run_id for r in runs}) == len(runs) == 4
+    # the scale's method override, then the variant's own setting, which wins
+    assert {(r.variant, r.seed): r.config.algo_overrides["fitness"] for r in runs} == {
+        ("update-fitness", 0): "random",
+        ("update-fitness", 1): "random",
+        ("return-fitness", 0): "return",
+        ("return-fitness", 1): "return",
+    }
+    # a method none of the variants' settings applies to would run the same runs twice
+    with pytest.raises(SpecError, match=r"maddpg would run the same runs in variants"):
+        load_spec(str(_write(tmp_path, ABLATION)))
+
+
+def test_variant_settings_are_checked_naming_the_variant_and_line(tmp_path):
+    ablation = ABLATION.replace('"ga-maddpg", "maddpg"', '"ga-maddpg"')
+    typo = ablation.replace('algo = { fitness = "return" }', 'algo = { fitnes = "return" }')
+    with pytest.raises(
+        SpecError, match=r"variants\[return-fitness\]\.algo\.fitnes \(line 12\): not a config"
+    ):
+        load_spec(str(_write(tmp_path, typo)))
+    bad = ablation.replace('algo = { fitness = "return" }', 'algo = { fitness = "reward" }')
+    with pytest.raises(
+        SpecError, match=r"variants\[return-fitness\]\.algo\.fitness \(line 12\), for ga-maddpg"
+    ):
+        load_spec(str(_write(tmp_path, bad)))
+    twin = ablation.replace('algo = { fitness = "return" }', "")
+    with pytest.raises(SpecError, match="resolve to the same environment and settings"):
+        load_spec(str(_write(tmp_path, twin)))

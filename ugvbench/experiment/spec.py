@@ -99,13 +99,19 @@ class ScaleSpec(BaseModel):
 
 
 class VariantSpec(BaseModel):
-    """A scenario with environment overrides, e.g. main with mobile_bs = false."""
+    """A scenario with environment overrides, e.g. main with mobile_bs = false, and method
+    settings of its own, e.g. GA-MADDPG's fitness = "return" (an ablation)."""
 
     model_config = ConfigDict(extra="forbid", strict=True)
 
     name: str = Field(pattern=NAME_PATTERN, max_length=64)
     scenario: str
     env: dict[str, Any] = Field(default_factory=dict)
+    algo: dict[str, Any] = Field(
+        default_factory=dict,
+        description="Config fields of this variant for every method whose config has them, "
+        "applied after the scale's overrides.",
+    )
 
 
 class ExperimentSpec(BaseModel):
@@ -296,12 +302,12 @@ def load_spec(name_or_path: str) -> ExperimentSpec:
             raise SpecError(
                 f"{path}: variants[{v.name}].{what} (line {_line_of(text, loc)}): {msg}"
             ) from None
-        key = json.dumps(env, sort_keys=True, default=str)
+        key = json.dumps([env, v.algo], sort_keys=True, default=str)
         if key in resolved:
             raise SpecError(
                 f"{path}: variants {resolved[key]!r} and {v.name!r} resolve to the same "
-                f"environment (line {_line_of(text, ['variants', str(i)])}); their runs would "
-                "be one and the same: drop one, or make them differ"
+                f"environment and settings (line {_line_of(text, ['variants', str(i)])}); their "
+                "runs would be one and the same: drop one, or make them differ"
             )
         resolved[key] = v.name
     _check_overrides(path, text, spec)
@@ -314,6 +320,14 @@ def _check_overrides(path: Path, text: str, spec: ExperimentSpec) -> None:
     known: set[str] = set()
     for name in spec.algorithms:
         known |= {f.name for f in fields(registry.ALGORITHMS[name].config)}
+    for i, variant in enumerate(spec.variants):
+        bad = sorted(set(variant.algo) - known) if known else []
+        if bad:
+            loc = ["variants", str(i), "algo", bad[0]]
+            raise SpecError(
+                f"{path}: variants[{variant.name}].algo.{bad[0]} (line {_line_of(text, loc)}): "
+                f"not a config field of any listed method; allowed: {sorted(known)}"
+            )
     for scale_name, scale in spec.scales.items():
         where = f"{path}: scales.{scale_name}"
         for method in scale.method_overrides:
@@ -332,23 +346,44 @@ def _check_overrides(path: Path, text: str, spec: ExperimentSpec) -> None:
             )
         for method in spec.algorithms:
             own = scale.method_overrides.get(method, {})
-            try:
-                _overrides(scale, method)
-            except FieldError as err:
-                table = ["method_overrides", method] if err.field in own else ["algo_overrides"]
-                loc = ["scales", scale_name, *table, err.field]
-                raise SpecError(
-                    f"{where}.{'.'.join(table)}.{err.field} (line {_line_of(text, loc)}), "
-                    f"for {method}: {err.message}"
-                ) from None
+            cells: dict[str, str] = {}  # what a run of the method resolves to -> the variant
+            for i, variant in enumerate(spec.variants):
+                try:
+                    cell = [variant.scenario, variant.env, _overrides(scale, method, variant)]
+                except FieldError as err:
+                    if err.field in variant.algo:
+                        table, loc = f"variants[{variant.name}].algo", ["variants", str(i), "algo"]
+                        what = f"{path}: {table}.{err.field}"
+                    else:
+                        kind = (
+                            ["method_overrides", method] if err.field in own else ["algo_overrides"]
+                        )
+                        loc, what = (
+                            ["scales", scale_name, *kind],
+                            f"{where}.{'.'.join(kind)}.{err.field}",
+                        )
+                    line = _line_of(text, [*loc, err.field])
+                    raise SpecError(f"{what} (line {line}), for {method}: {err.message}") from None
+                key = json.dumps(cell, sort_keys=True, default=str)
+                if key in cells:
+                    raise SpecError(
+                        f"{path}: {method} would run the same runs in variants {cells[key]!r} and "
+                        f"{variant.name!r} at the {scale_name} scale (none of their settings "
+                        "applies to it); run it in another experiment, or give the variants "
+                        "settings that apply to it"
+                    )
+                cells[key] = variant.name
 
 
-def _overrides(scale: ScaleSpec, method: str) -> dict[str, Any]:
-    """The config overrides of ``method`` at ``scale``: the ``algo_overrides`` its config has,
-    then its ``method_overrides``; checked (:class:`FieldError` naming the field)."""
+def _overrides(scale: ScaleSpec, method: str, variant: VariantSpec | None = None) -> dict[str, Any]:
+    """The config overrides of ``method`` at ``scale`` in ``variant``: the ``algo_overrides``
+    its config has, its ``method_overrides``, then the variant's ``algo`` fields its config
+    has; checked (:class:`FieldError` naming the field)."""
     allowed = {f.name for f in fields(registry.ALGORITHMS[method].config)}
     out = {k: v for k, v in scale.algo_overrides.items() if k in allowed}
     out.update(scale.method_overrides.get(method, {}))
+    if variant is not None:
+        out.update({k: v for k, v in variant.algo.items() if k in allowed})
     registry.make_config(method, **out)
     return out
 
@@ -419,7 +454,7 @@ def _iter_runs(
     for variant in spec.variants:
         env = env_config(variant.scenario, variant.env)
         for name in names:
-            overrides = _overrides(s, name)
+            overrides = _overrides(s, name, variant)
             algo_cfg = asdict(registry.make_config(name, **overrides))
             for seed in range(n_seeds):
                 cfg = RunConfig(
