@@ -775,12 +775,13 @@ def verify(
     except (SpecError, StoreError, ValueError) as err:
         _fail(err)
     table = Table(title=f"runs of {results} against the bundle {bundle}")
-    kinds = [c.table for c in checked.runs[0].checks] if checked.runs else []
-    for col in ("experiment", "method", "seed", "run id", *kinds):
+    for col in ("experiment", "method", "seed", "run id", "equal", "differs"):
         table.add_column(col)
     for r in checked.runs:
-        marks = ["[green]equal[/]" if c.equal else "[red]differs[/]" for c in r.checks]
-        table.add_row(r.experiment, escape(r.algorithm), str(r.seed), r.run_id, *marks)
+        same = [c.table for c in r.checks if c.equal]
+        differ = [c.table for c in r.checks if not c.equal]
+        row = [r.experiment, escape(r.algorithm), str(r.seed), r.run_id]
+        table.add_row(*row, f"[green]{', '.join(same)}[/]", f"[red]{', '.join(differ)}[/]")
     console.print(table)
     for r in checked.runs:
         for c in r.checks:
