@@ -425,7 +425,6 @@ def plan(
         TimingsError,
         estimate_seconds,
         load_timings,
-        longest_first,
         wall_seconds,
     )
     from ugvbench.experiment.spec import ignored_overrides
@@ -449,8 +448,9 @@ def plan(
     unmeasured: set[str] = set()
     other_envs: set[str] = set()
     without = 0  # runs with no estimate
+    estimates = {r.run_id: estimate_seconds(r, timings) for r in runs}
     for r in runs:
-        est = estimate_seconds(r, timings)
+        est = estimates[r.run_id]
         if est is None:
             without += 1
             if is_pettingzoo_scenario(r.config.scenario):
@@ -476,7 +476,8 @@ def plan(
     summary = f"{len(runs)} runs: {done} complete"
     n = workers or os.cpu_count() or 1
     if without < len(runs):
-        seconds = [estimate_seconds(r, timings) or 0.0 for r in longest_first(todo, timings)]
+        # the sweep's order, longest first (todo holds only runs with an estimate)
+        seconds = sorted((estimates[r.run_id] or 0.0 for r in todo), reverse=True)
         summary += (
             f"; still to run about {sum(seconds) / 60:.1f} CPU-minutes, "
             f"{wall_seconds(seconds, n) / 60:.1f} minutes of wall time on {n} worker(s)"
