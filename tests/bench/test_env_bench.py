@@ -16,6 +16,9 @@ def test_bench_reports_rates_and_ratios():
     for b, rate in r.core_steps_per_s.items():
         assert rate > 0
         assert abs(r.ratio_vs_mpe2[b] - rate / r.mpe2_steps_per_s) < 1e-9
+    # the same machine description as bench train's
+    assert set(r.machine) == {"cpu", "cores", "python", "numpy", "torch"}
+    assert r.machine["torch"] != "not installed" and int(r.machine["cores"]) >= 1
 
 
 def test_cli_json_is_one_object():

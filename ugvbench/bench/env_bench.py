@@ -9,13 +9,13 @@ the median of each is kept, so that a drift in machine speed hits both sides ali
 
 from __future__ import annotations
 
-import platform
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from ugvbench.bench.machine import machine
 from ugvbench.env import CommNavCore, scenario_config
 from ugvbench.env.mpe2_compat import describe, simple_spread
 
@@ -107,9 +107,5 @@ def run_env_bench(
         seconds_per_measurement=seconds,
         rounds=rounds,
         reference=reference,
-        machine={
-            "python": platform.python_version(),
-            "numpy": np.__version__,
-            "processor": platform.processor() or platform.machine(),
-        },
+        machine=machine(),
     )

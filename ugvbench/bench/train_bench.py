@@ -16,16 +16,12 @@ calibration file, which ``ugvbench plan`` and the sweep's order read.
 
 from __future__ import annotations
 
-import os
-import platform
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-import numpy as np
-import torch
-
 from ugvbench.algos.registry import get, make_config
+from ugvbench.bench.machine import machine
 from ugvbench.env import scenario_config
 from ugvbench.experiment.cost import (
     estimate,
@@ -41,25 +37,6 @@ __all__ = ["TrainBenchResult", "machine", "paper_projection", "run_train_bench"]
 
 #: The experiment whose paper-scale run of each method is projected.
 REFERENCE = "main-comparison"
-
-
-def machine() -> dict[str, str]:
-    """What the timings were measured on: the CPU model, cores, Python, numpy and torch."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(
-                (ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), cpu
-            )
-    except OSError:
-        pass
-    return {
-        "cpu": cpu,
-        "cores": str(os.cpu_count()),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "torch": torch.__version__,
-    }
 
 
 @dataclass
