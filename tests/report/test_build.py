@@ -160,6 +160,7 @@ def test_cli_report_writes_the_readme_claims_block(full_results, tmp_path):
     assert text.startswith("# title\n\nbefore\n\n") and text.endswith(f"{README_END}\n\nafter\n")
     assert "old text" not in text and "| 1 | main-comparison |" in text
     assert "**supported**" in text and "![Fig. 6 analogue" in text
+    assert "Claims supported: 1, 2, 3, 4, 8; not supported: none; inconclusive: 5, 6, 7." in text
     assert "(r/fig06-return-all-methods.png)" in text  # relative to the README
     assert "experiment generalisation-1 is missing" in text  # not asked for: its claims say so
     again = text

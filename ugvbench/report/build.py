@@ -19,7 +19,7 @@ from pathlib import Path
 
 from ugvbench.experiment.run_files import atomic_write, check_writable
 from ugvbench.experiment.spec import experiment_names
-from ugvbench.report.claims import VERDICT_RULE, ClaimResult, check_claims
+from ugvbench.report.claims import VERDICT_RULE, ClaimResult, Verdict, check_claims
 from ugvbench.report.document import Bullets, Document, Heading, Image, Paragraph, Table
 from ugvbench.report.figures import FIGURES, MissingData
 from ugvbench.report.radio_figures import FIG_RADIO_MAP, FIG_SITE_LAYOUT, write_radio_figures
@@ -452,9 +452,16 @@ def readme_block(made: ReportOutput, results: str, figure: str) -> str:
         for c in made.claims
     ]
     header = ["#", "experiment", "the paper says", "we measured (IQM [95% interval])", "verdict"]
+    by_verdict = {
+        str(v): [str(c.number) for c in made.claims if c.verdict is v]
+        for v in (Verdict.SUPPORTED, Verdict.NOT_SUPPORTED, Verdict.INCONCLUSIVE)
+    }
+    summary = "; ".join(f"{v}: {', '.join(n) or 'none'}" for v, n in by_verdict.items())
     lines = [
         README_BEGIN,
-        f"Read from `ugvbench report --results {results}`. {VERDICT_RULE}",
+        f"Read from `ugvbench report --results {results}`. Claims {summary}.",
+        "",
+        VERDICT_RULE,
         "",
         "| " + " | ".join(header) + " |",
         "|" + "---|" * len(header),
