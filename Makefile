@@ -14,7 +14,7 @@ LOCK_VENV := .venv-lock
 LOCK_FLAGS := --quiet --extra dev --extra ray --all-build-deps --allow-unsafe --generate-hashes \
 	--strip-extras --no-emit-index-url --no-emit-find-links --constraint lock-pins.txt
 
-EXPERIMENTS := main-comparison generalisation-1 generalisation-2 mobile-vs-fixed-bs validation-spread
+EXPERIMENTS := main-comparison generalisation-1 generalisation-2 mobile-vs-fixed-bs ga-ablation validation-spread
 RESULTS ?= results
 
 .PHONY: venv lock lock-upgrade check-lock test test-ray lint format bench figures report \
@@ -58,9 +58,9 @@ format: venv
 	$(BIN)/ruff format .
 	$(BIN)/ruff check --fix .
 
-# the four paper experiments and the validation on simple_spread at the small scale (resumes:
-# finished runs are skipped), then every figure, the claims table and the validation table
-# in $(RESULTS)/report/ (report.md, report.html)
+# the four paper experiments, the GA ablation and the validation on simple_spread at the small
+# scale (resumes: finished runs are skipped), then every figure, the claims tables and the
+# validation table in $(RESULTS)/report/ (report.md, report.html)
 reproduce-small: venv
 	for e in $(EXPERIMENTS); do $(BIN)/ugvbench run $$e --scale small --results $(RESULTS) || exit 1; done
 	$(BIN)/ugvbench status --results $(RESULTS)

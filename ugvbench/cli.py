@@ -708,7 +708,7 @@ def report(
     for col in ("#", "experiment", "verdict", "why"):
         table.add_column(col)
     colours = {"supported": "green", "not supported": "red", "inconclusive": "yellow"}
-    for c in made.claims:
+    for c in [*made.claims, *made.beyond]:
         v = str(c.verdict)
         table.add_row(str(c.number), c.experiment, f"[{colours[v]}]{v}[/]", escape(c.reason))
     console.print(table)

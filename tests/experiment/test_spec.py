@@ -35,6 +35,7 @@ def _override(field: str, line: int, message: str) -> str:
 
 def test_the_four_paper_experiments_and_the_validation_load_with_their_methods():
     assert experiment_names() == [
+        "ga-ablation",
         "generalisation-1",
         "generalisation-2",
         "main-comparison",

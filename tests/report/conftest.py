@@ -147,11 +147,13 @@ def write_synthetic(
     budget: int = EPISODES,
     tag: str = "",
     n_updates: int = UPDATES,
+    variant_levels: Levels | None = None,
 ) -> Path:
     """A synthetic store of the experiment's variants under ``root``: each method's final
     return near ``levels[m]``, reached with time constant ``taus[m]`` (default 15 episodes);
     ``budget`` is the episodes recorded in the manifest and in the tables (at least the
-    fixture's 100; ``n_updates`` gradient steps), ``tag`` makes other run ids."""
+    fixture's 100; ``n_updates`` gradient steps), ``tag`` makes other run ids;
+    ``variant_levels`` adds a level per variant."""
     spec = load_spec(experiment)
     store = ExperimentStore(root, experiment)
     store.check_schema(create=True)
@@ -169,7 +171,7 @@ def write_synthetic(
                     algorithm,
                     variant.name,
                     seed,
-                    level,
+                    level + (variant_levels or {}).get(variant.name, 0.0),
                     spread,
                     tau,
                     worsening,

@@ -10,12 +10,11 @@ from ugvbench.cli import app
 from ugvbench.experiment.spec import experiment_names, load_spec, plan_runs
 from ugvbench.experiment.sweep import run_sweep
 from ugvbench.lockfile import lock_provenance
-from ugvbench.report.build import _locks, make_report
-from ugvbench.report.figures import FIGURES
+from ugvbench.report.build import ALL_FIGURES, _locks, make_report
 
 from .conftest import ALL_TEN, FIVE, REFERENCES, SPREAD, write_synthetic
 
-STEMS = ["fig02-radio-map", "fig04-site-layout", *(f.stem for f in FIGURES)]
+STEMS = ["fig02-radio-map", "fig04-site-layout", *(f.stem for f in ALL_FIGURES)]
 
 
 @pytest.fixture(scope="module")
@@ -26,6 +25,8 @@ def full_results(tmp_path_factory: pytest.TempPathFactory) -> Path:
     write_synthetic(root, "generalisation-2", {**FIVE, **REFERENCES}, seeds=3)
     write_synthetic(root, "mobile-vs-fixed-bs", {"ga-maddpg": 5.0}, seeds=3)
     write_synthetic(root, "validation-spread", SPREAD, seeds=3)
+    ablation = {"update-fitness": 10.0, "return-fitness": 0.0, "random-search": -5.0}
+    write_synthetic(root, "ga-ablation", {"ga-maddpg": 5.0}, seeds=3, variant_levels=ablation)
     return root
 
 
@@ -59,12 +60,17 @@ def test_every_figure_and_the_claims_from_synthetic_results(full_results, tmp_pa
     assert "| main-comparison | small | 39 |" in md and "ugvbench: 0.1.0" in md
     lock = lock_provenance()  # the runs were written in this process, under this lock
     assert f"locked environments: requirements.lock sha256 {lock['sha256'][:12]}" in md
-    assert md.count("(126 runs)") == 1
+    assert md.count("(138 runs)") == 1
     runs = md.split("## Runs used")[1]
     assert runs.count("| main-comparison | main |") == 39 and runs.count("| small") == 0
     assert (
-        sum(line.startswith("| ") for line in runs.splitlines()) == 2 + 39 + 24 + 24 + 6 + 33
+        sum(line.startswith("| ") for line in runs.splitlines()) == 2 + 12 + 39 + 24 + 24 + 6 + 33
     )  # header, rule, runs
+    # beyond the paper: the ablation's claims, the update fitness above the others
+    beyond = md.split("## Beyond the paper")[1].split("## ")[0]
+    assert re.search(r"\| 9 \| ga-ablation \|.*\| supported \|", beyond), beyond
+    assert re.search(r"\| 10 \| ga-ablation \|.*\| supported \|", beyond), beyond
+    assert [c.number for c in made.beyond] == [9, 10]
     # the reference policies: context of the claims (never rivals: scripted is above all)
     refs = md.split("Reference policies, which never train")[1].split("## ")[0]
     items = [line for line in refs.splitlines() if line.startswith("- ")]
@@ -97,6 +103,7 @@ def test_missing_experiments_are_reported_and_the_rest_is_drawn(tmp_path):
         "fig09-generalisation-1",
         "fig10-generalisation-2",
         "fig11-mobile-vs-fixed-bs",
+        "extra-ga-ablation",
         "extra-validation-spread",
     }
     assert (tmp_path / "out" / "fig06-return-all-methods.png").is_file()

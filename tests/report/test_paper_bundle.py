@@ -5,9 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from ugvbench.report.build import FIG6, make_report, readme_block
+from ugvbench.report.build import ALL_FIGURES, FIG6, make_report, readme_block
 from ugvbench.report.bundle import BUNDLE_FILE, experiment_files, read_bundle
-from ugvbench.report.figures import FIGURES
 
 ROOT = Path(__file__).resolve().parents[2]
 BUNDLE = ROOT / "results" / "paper"
@@ -42,7 +41,7 @@ def test_the_report_rebuilds_from_the_bundle(made):
     assert len(made.claims) == 8
     assert not any("drawing failed" in why for why in made.missing_figures.values())
     stored = set(read_bundle(BUNDLE)["experiments"])
-    drawn = {f.stem for f in FIGURES} - set(made.missing_figures)
+    drawn = {f.stem for f in ALL_FIGURES} - set(made.missing_figures)
     assert "main-comparison" not in stored or {FIG6, "fig08-ugv-paths"} <= drawn
     assert "mobile-vs-fixed-bs" not in stored or "fig11-mobile-vs-fixed-bs" in drawn
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from ugvbench.experiment.run_files import atomic_write, check_writable
 from ugvbench.experiment.spec import experiment_names
+from ugvbench.report.beyond import BEYOND_FIGURES, check_beyond
 from ugvbench.report.claims import VERDICT_RULE, ClaimResult, Verdict, check_claims
 from ugvbench.report.document import Bullets, Document, Heading, Image, Paragraph, Table
 from ugvbench.report.figures import FIGURES, MissingData
@@ -36,6 +37,9 @@ from ugvbench.report.validation import EXPERIMENT as VALIDATION
 from ugvbench.report.validation import REFERENCES, ValidationRow, spread_config, validation_rows
 
 __all__ = ["ReportOutput", "make_report"]
+
+#: The result figures in the report's order: the paper's, then those beyond it.
+ALL_FIGURES = [*FIGURES, *BEYOND_FIGURES]
 
 ENVIRONMENT_FIGURES = [
     (
@@ -62,6 +66,8 @@ class ReportOutput:
     missing_figures: dict[str, str] = field(default_factory=dict)
     missing: list[str] = field(default_factory=list)
     claims: list[ClaimResult] = field(default_factory=list)
+    #: the claims beyond the paper (:mod:`ugvbench.report.beyond`), numbered after its eight
+    beyond: list[ClaimResult] = field(default_factory=list)
     documents: list[Path] = field(default_factory=list)
     jobs: int = 1
 
@@ -339,6 +345,15 @@ def make_report(
     report.claims = check_claims(results)
     doc.add(Heading("The paper's claims"), *_claims_blocks(report.claims))
     doc.add(*_references_blocks(results))
+    report.beyond = check_beyond(results)
+    doc.add(
+        Heading("Beyond the paper"),
+        Paragraph(
+            "Claims the paper implies but never tests, checked by the same rule on the "
+            'experiments of issue 17 (docs/report.md, "Beyond the paper").'
+        ),
+        *_claims_blocks(report.beyond)[1:],
+    )
     validation = results.get(VALIDATION)
     if validation is not None:
         doc.add(Heading("Validation on a public benchmark"), *_validation_blocks(validation))
@@ -383,13 +398,13 @@ _SHARED: dict[str, object] = {}
 
 
 def _job(index: int) -> _Drawn:
-    """Figure job ``index``: -1 the two environment figures, else ``FIGURES[index]``."""
+    """Figure job ``index``: -1 the two environment figures, else ``ALL_FIGURES[index]``."""
     results, out, fmts = _SHARED["results"], _SHARED["out"], _SHARED["formats"]
     assert isinstance(results, Results) and isinstance(out, Path) and isinstance(fmts, tuple)
     if index < 0:
         write_radio_figures(out, formats=fmts)
         return _Drawn("fig02-radio-map, fig04-site-layout", "environment figures")
-    entry = FIGURES[index]
+    entry = ALL_FIGURES[index]
     try:
         drawing = entry.draw(results)
     except MissingData as err:
@@ -408,14 +423,14 @@ def _draw_all(
     jobs: int,
     on_figure: Callable[[str], None] | None,
 ) -> list[_Drawn]:
-    """Every figure, the result figures in :data:`FIGURES` order (environment figures first).
+    """Every figure, the result figures in :data:`ALL_FIGURES` order (environment figures first).
 
     Matplotlib renders on one core, so the figures are spread over ``jobs`` forked
     processes (they inherit the loaded results; each figure is a pure function of them, so
     the files do not depend on ``jobs``). Where fork is not available, they are drawn here.
     """
     _SHARED.update(results=results, out=out, formats=fmts)
-    indices = [-1, *range(len(FIGURES))]
+    indices = [-1, *range(len(ALL_FIGURES))]
     done: list[_Drawn] = []
     try:
         with ExitStack() as stack:

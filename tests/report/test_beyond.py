@@ -1,0 +1,37 @@
+"""Beyond the paper: the GA-MADDPG fitness ablation's figure and claims rows."""
+
+from ugvbench.report.beyond import check_beyond, extra_ga_ablation
+from ugvbench.report.results import load_results
+
+from .conftest import REFERENCES
+
+
+def test_the_ablation_claims_compare_the_controllers_final_returns(write_results):
+    # the update fitness far above the return fitness and the frozen genome
+    levels = {"update-fitness": 20.0, "return-fitness": -10.0, "frozen-genome": 0.0}
+    root = write_results("ga-ablation", {"ga-maddpg": 0.0}, seeds=3, variant_levels=levels)
+    write_results("main-comparison", REFERENCES, seeds=3)
+    results = load_results(root, ["ga-ablation", "main-comparison"])
+    nine, ten = check_beyond(results)
+    assert (nine.number, str(nine.verdict)) == (9, "supported"), nine
+    assert "update fitness (the paper's)" in nine.result and "return fitness" in nine.result
+    assert (ten.number, str(ten.verdict)) == (10, "supported"), ten
+    drawing = extra_ga_ablation(results)
+    labels = [t.get_text() for t in drawing.figure.legends[0].get_texts()]
+    assert labels[:4] == [
+        "update fitness (the paper's)",
+        "return fitness (PBT-style)",
+        "frozen genome (MADDPG)",
+        "random search",
+    ]
+    assert "scripted (reference)" in labels  # main-comparison's reference policies
+    assert "main-comparison's policies" in drawing.caption
+
+
+def test_a_missing_controller_or_experiment_is_inconclusive_and_said(write_results):
+    root = write_results("mobile-vs-fixed-bs", {"ga-maddpg": 1.0}, seeds=3)
+    nine, _ = check_beyond(load_results(root, ["ga-ablation"]))
+    assert str(nine.verdict) == "inconclusive" and "ga-ablation is missing" in nine.reason
+    root = write_results("ga-ablation", {"ga-maddpg": 1.0}, seeds=2)
+    nine, _ = check_beyond(load_results(root, ["ga-ablation"]))
+    assert str(nine.verdict) == "inconclusive" and "too few seeds: 2" in nine.reason

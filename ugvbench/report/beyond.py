@@ -1,0 +1,166 @@
+"""Beyond the paper (issue 17): the experiments a reviewer would ask for, their figures and the
+claims rows they decide, by the report's verdict rule.
+
+``ga-ablation`` (``experiments/ga-ablation.toml``): GA-MADDPG's genome under four controllers on
+``main``, the paper's update-contribution fitness, a return fitness (PBT-style), the frozen
+Table 1 genome (MADDPG itself) and random search. :func:`extra_ga_ablation` draws the return of
+each over training with main-comparison's reference policies, and the critic learning rate each
+controller chose; :data:`BEYOND_CLAIMS` are "the update fitness ends above the return fitness"
+and "above the frozen genome" (final evaluation returns, compared across variants).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ugvbench.report.claims import (
+    CheckResult,
+    Claim,
+    ClaimResult,
+    Part,
+    above,
+    check_claim,
+    fmt_interval,
+)
+from ugvbench.report.curves import curves
+from ugvbench.report.figures import (
+    GA_BINS,
+    METRIC_LABELS,
+    REFERENCE_STYLES,
+    Drawing,
+    FigureEntry,
+    MissingData,
+    _band,
+    _band_text,
+    _need,
+)
+from ugvbench.report.results import ExperimentResults, Results
+from ugvbench.report.scores import final_scores, intervals, window_scores
+from ugvbench.report.stats import iqm
+from ugvbench.report.style import SERIES, method_colour, method_label, new_figure, style_context
+
+__all__ = ["ABLATION", "BEYOND_CLAIMS", "BEYOND_FIGURES", "CONTROLLERS", "check_beyond"]
+
+ABLATION = "ga-ablation"
+#: The ablation's variants (the genome's controllers) and their labels, in the figure's order.
+CONTROLLERS = {
+    "update-fitness": "update fitness (the paper's)",
+    "return-fitness": "return fitness (PBT-style)",
+    "frozen-genome": "frozen genome (MADDPG)",
+    "random-search": "random search",
+}
+
+
+def _colour(variant: str) -> str:
+    return (
+        method_colour("ga-maddpg")
+        if variant == "update-fitness"
+        else SERIES[list(CONTROLLERS).index(variant) % len(SERIES)]
+    )
+
+
+def _reference_levels(results: Results, scale: str | None) -> dict[str, float]:
+    """main-comparison's reference policies at ``scale`` (the same scenario and budget): the
+    IQM over their runs of the mean return over their episodes."""
+    main = results.get("main-comparison")
+    if main is None or main.scale != scale:
+        return {}
+    scores = window_scores(main.episodes, "return", "last", 1.0)
+    return {
+        m: float(iqm(scores[scores.algorithm == m]["score"].to_numpy())) for m in main.references()
+    }
+
+
+def extra_ga_ablation(results: Results) -> Drawing:
+    """(a) return over episodes per controller, with the reference policies; (b) the critic
+    learning rate in force over gradient steps per controller (geometric mean per bin over
+    the steps of all seeds)."""
+    res = _need(results, ABLATION)
+    variants = [v for v in CONTROLLERS if v in set(res.episodes.scenario)]
+    cs = curves(res.episodes, "scenario", variants, "episode", "return")
+    if not cs:
+        raise MissingData(f"{ABLATION}: no training episodes")
+    levels = _reference_levels(results, res.scale)
+    up = res.updates[res.updates.agent == 0]
+    with style_context():
+        fig = new_figure(figsize=(9.0, 3.2), layout="constrained")
+        left, right = fig.subplots(1, 2)
+        for c in cs:
+            _band(left, c, _colour(c.label), CONTROLLERS[c.label], c.label == "update-fitness")
+        for m, level in levels.items():
+            style = REFERENCE_STYLES.get(m, "--")
+            label = f"{method_label(m)} (reference)"
+            left.axhline(level, color=method_colour(m), ls=style, lw=1.0, label=label)
+        left.set_xlabel("episode")
+        left.set_ylabel(METRIC_LABELS["return"])
+        left.set_title("(a) return")
+        for v in variants:
+            g = up[up.scenario == v].sort_values("update")
+            if g.empty:
+                continue
+            bins = np.minimum(np.arange(len(g)) * GA_BINS // len(g), GA_BINS - 1)
+            frame = pd.DataFrame({"update": g["update"], "value": np.log(g["hp_critic_lr"])})
+            per_bin = frame.groupby(bins).agg(update=("update", "median"), value=("value", "mean"))
+            right.plot(per_bin["update"], np.exp(per_bin["value"]), color=_colour(v), lw=1.2)
+        right.set_yscale("log")
+        right.set_xlabel("gradient step")
+        right.set_title("(b) critic learning rate in force")
+        for ax in (left, right):
+            ax.grid(alpha=0.3, lw=0.5)
+        fig.legend(*left.get_legend_handles_labels(), loc="outside right center")
+    refs = " Reference lines: main-comparison's policies that never train." if levels else ""
+    caption = (
+        f"GA-MADDPG's genome under four controllers, {ABLATION} at the {res.scale} scale: (a) "
+        f"return over training, {_band_text(cs, 'episodes')}{refs} (b) The critic learning rate "
+        "in force, geometric mean over each of "
+        f"{GA_BINS} spans of gradient steps (all seeds)."
+    )
+    return Drawing(fig, caption)
+
+
+def _variant_above(res: ExperimentResults, rival: str) -> CheckResult:
+    """The update fitness's final evaluation return above ``rival``'s (variants compared)."""
+    scores = final_scores(res.evals)
+    ivs = intervals(scores, by="scenario")
+    best = "update-fitness"
+    missing = [f"variant {v}" for v in (best, rival) if v not in ivs]
+    parts = []
+    if not missing:
+        verdict = above(ivs[best], ivs[rival])
+        numbers = f"{fmt_interval(ivs[best])} vs {fmt_interval(ivs[rival])}"
+        parts.append(Part(f"{CONTROLLERS[best]} above {CONTROLLERS[rival]}", verdict, numbers))
+    summary = "; ".join(
+        f"{CONTROLLERS[v]} {fmt_interval(ivs[v])}" for v in (best, rival) if v in ivs
+    )
+    counts = scores.groupby("scenario", observed=True)["run_id"].nunique()
+    seeds = {v: int(counts[v]) for v in (best, rival) if v in counts}
+    return parts, summary or "missing", missing, seeds
+
+
+#: Claims the paper implies but never tests, numbered after its eight.
+BEYOND_CLAIMS: list[Claim] = [
+    Claim(
+        9,
+        ABLATION,
+        "(implied, Sections 3.4-3.5) Weighting genomes by the update contribution ends above a "
+        "reward-based (return) fitness",
+        lambda res: _variant_above(res, "return-fitness"),
+    ),
+    Claim(
+        10,
+        ABLATION,
+        "(implied) The genetic control ends above no control: the frozen Table 1 genome, i.e. "
+        "MADDPG",
+        lambda res: _variant_above(res, "frozen-genome"),
+    ),
+]
+
+BEYOND_FIGURES = [
+    FigureEntry("extra-ga-ablation", "GA-MADDPG's fitness ablation", extra_ga_ablation)
+]
+
+
+def check_beyond(results: Results) -> list[ClaimResult]:
+    """The claims of :data:`BEYOND_CLAIMS`, by the report's verdict rule."""
+    return [check_claim(c, results) for c in BEYOND_CLAIMS]
