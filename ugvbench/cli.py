@@ -594,14 +594,14 @@ def status(results: ResultsOpt = Path("results"), verify: VerifyOpt = True) -> N
     """What the results store holds: runs per experiment and method, and their states (each
     file checked against the content hash its manifest records)."""
     from ugvbench.experiment.spec import valid_name
-    from ugvbench.experiment.store import BUNDLE_FILE, ExperimentStore, StoreError
+    from ugvbench.experiment.store import ExperimentStore, StoreError, is_bundle
 
     if not results.exists():
         console.print(f"{results}: no results yet")
         return
     if not results.is_dir():
         _fail(f"{results}: not a folder; --results names the folder of the results")
-    if (results / BUNDLE_FILE).exists():
+    if is_bundle(results):
         _bundle_status(results)
         return
     table = Table(title=f"results in {results}")
@@ -615,7 +615,7 @@ def status(results: ResultsOpt = Path("results"), verify: VerifyOpt = True) -> N
     for exp_dir in folders:
         if (exp_dir / "report.md").exists() and not (exp_dir / "store.json").exists():
             continue  # `ugvbench report`'s own folder
-        if (exp_dir / BUNDLE_FILE).is_file():
+        if is_bundle(exp_dir):
             notes.append(f"{exp_dir}: a results bundle (`ugvbench status --results {exp_dir}`)")
             continue
         if not valid_name(exp_dir.name) or not (exp_dir / "store.json").is_file():

@@ -222,17 +222,24 @@ def test_genome_switch_keeps_adam_state() -> None:
 
 
 # --- whole runs ------------------------------------------------------------------------------
-def small_run(algorithm: str, episodes: int, **overrides) -> pd.DataFrame:
+def short_run(algorithm: str, episodes: int, seed: int = 3, evals: int = 0, **overrides):
+    """A run on the reduced scenario, learning from 400 transitions; ``evals`` evaluations of
+    2 episodes (none by default)."""
     cfg = RunConfig(
         algorithm=algorithm,
-        seed=3,
+        seed=seed,
         episodes=episodes,
         num_envs=16,
-        eval_episodes=0,
+        eval_every=episodes // evals if evals else 0,
+        eval_episodes=2 if evals else 0,
         env_overrides=REDUCED,
         algo_overrides={**FAST, "learning_starts": 400, **overrides},
     )
-    result = run(cfg)
+    return run(cfg)
+
+
+def small_run(algorithm: str, episodes: int, **overrides) -> pd.DataFrame:
+    result = short_run(algorithm, episodes, **overrides)
     return result.episodes, result.updates
 
 
@@ -246,22 +253,9 @@ def test_on_genome_zero_alone_it_trains_exactly_as_maddpg() -> None:
 def test_the_frozen_genome_is_maddpg_bit_for_bit() -> None:
     """The ablation's frozen GA-MADDPG (issue 17) through generations: the same returns,
     losses, evaluations and weights as MADDPG at the same seed."""
-
-    def result(algorithm: str, **overrides):
-        cfg = RunConfig(
-            algorithm=algorithm,
-            seed=5,
-            episodes=96,
-            num_envs=16,
-            eval_every=48,
-            eval_episodes=2,
-            env_overrides=REDUCED,
-            algo_overrides={**FAST, "learning_starts": 400, **overrides},
-        )
-        return run(cfg)
-
-    ga = result("ga-maddpg", fitness="frozen", update_population_rate=20)  # 4 generations due
-    plain = result("maddpg")
+    # 4 generations due
+    ga = short_run("ga-maddpg", 96, seed=5, evals=2, fitness="frozen", update_population_rate=20)
+    plain = short_run("maddpg", 96, seed=5, evals=2)
     assert len(plain.updates) > 0
     np.testing.assert_array_equal(ga.episodes["return"], plain.episodes["return"])
     for column in ("critic_loss", "actor_loss"):

@@ -85,9 +85,7 @@ class GAMADDPGConfig(MADDPGConfig):
 
     update_population_rate: int = 100  # [P Table 1] episodes per generation
     measure_steps: int = 1  # [C] gradient steps a genome stays active before the next is measured
-    fitness: str = (
-        "update"  # [P 1] "update" (contribution) | ablations: "return", "frozen", "random"
-    )
+    fitness: str = "update"  # [P 1] the contribution; ablations: FITNESSES
     population: tuple[tuple[float, ...], ...] | None = None  # [C] None: SPREAD around the config
     elite: int = 2  # [C] genomes that survive a generation unchanged
     mutation_prob: float = 0.05  # [C] per gene; the paper: "a very low probability"

@@ -33,7 +33,7 @@ from ugvbench.experiment.cost import (
 from ugvbench.experiment.runner import RunConfig, run
 from ugvbench.experiment.spec import PlannedRun, experiment_names, load_spec, plan_runs
 
-__all__ = ["TrainBenchResult", "machine", "paper_projection", "run_train_bench"]
+__all__ = ["TrainBenchResult", "paper_projection", "run_train_bench"]
 
 #: The experiment whose paper-scale run of each method is projected.
 REFERENCE = "main-comparison"

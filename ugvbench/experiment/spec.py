@@ -284,6 +284,7 @@ def load_spec(name_or_path: str) -> ExperimentSpec:
     except ValidationError as err:
         raise _spec_error(path, text, err) from None
     resolved: dict[str, str] = {}
+    envs: list[dict[str, Any]] = []  # each variant's resolved environment
     for i, v in enumerate(spec.variants):  # environment overrides: checked by the environment
         try:
             env = env_config(v.scenario, v.env)
@@ -302,6 +303,7 @@ def load_spec(name_or_path: str) -> ExperimentSpec:
             raise SpecError(
                 f"{path}: variants[{v.name}].{what} (line {_line_of(text, loc)}): {msg}"
             ) from None
+        envs.append(env)
         key = json.dumps([env, v.algo], sort_keys=True, default=str)
         if key in resolved:
             raise SpecError(
@@ -310,13 +312,16 @@ def load_spec(name_or_path: str) -> ExperimentSpec:
                 "runs would be one and the same: drop one, or make them differ"
             )
         resolved[key] = v.name
-    _check_overrides(path, text, spec)
+    _check_overrides(path, text, spec, envs)
     return spec
 
 
-def _check_overrides(path: Path, text: str, spec: ExperimentSpec) -> None:
+def _check_overrides(
+    path: Path, text: str, spec: ExperimentSpec, envs: list[dict[str, Any]]
+) -> None:
     """Every override must be a field of one of the spec's methods' configs, of a value that
-    field admits; errors name the scale, the method and the field, with its line."""
+    field admits; errors name the scale, the method and the field, with its line. No method
+    may run the same runs (resolved environment ``envs[i]`` and settings) in two variants."""
     known: set[str] = set()
     for name in spec.algorithms:
         known |= {f.name for f in fields(registry.ALGORITHMS[name].config)}
@@ -349,7 +354,7 @@ def _check_overrides(path: Path, text: str, spec: ExperimentSpec) -> None:
             cells: dict[str, str] = {}  # what a run of the method resolves to -> the variant
             for i, variant in enumerate(spec.variants):
                 try:
-                    cell = [variant.scenario, variant.env, _overrides(scale, method, variant)]
+                    cell = [envs[i], _overrides(scale, method, variant)]
                 except FieldError as err:
                     if err.field in variant.algo:
                         table, loc = f"variants[{variant.name}].algo", ["variants", str(i), "algo"]

@@ -143,6 +143,12 @@ BUNDLE_FILE = "bundle.json"
 LEARNER_COLUMNS = frozenset(HYPERPARAMETERS) | frozenset(RECORD_EXTRAS)
 
 
+def is_bundle(root: Path) -> bool:
+    """Whether ``root`` is a results bundle (holds :data:`BUNDLE_FILE`, even as a link)."""
+    p = Path(root) / BUNDLE_FILE
+    return p.exists() or p.is_symlink()
+
+
 class LockedError(StoreError):
     """Another sweep holds the results folder."""
 
@@ -262,11 +268,10 @@ class ExperimentStore:
         ones."""
         if self.root.exists() and not self.root.is_dir():
             raise StoreError(f"{self.root}: not a folder; --results names a folder")
-        bundle = self.root / BUNDLE_FILE
-        if bundle.exists() or bundle.is_symlink():
+        if is_bundle(self.root):
             raise StoreError(
-                f"{self.root}: a results bundle (`ugvbench export` wrote {bundle}), not a store "
-                "of `ugvbench run`; runs are stored in another --results folder"
+                f"{self.root}: a results bundle (`ugvbench export` wrote its {BUNDLE_FILE}), not "
+                "a store of `ugvbench run`; runs are stored in another --results folder"
             )
         for d in (self.dir, *(self.dir / k for k in KINDS)):
             if d.is_symlink() or (d.exists() and not d.is_dir()):

@@ -11,9 +11,6 @@ and "above the frozen genome" (final evaluation returns, compared across variant
 
 from __future__ import annotations
 
-import numpy as np
-import pandas as pd
-
 from ugvbench.report.claims import (
     CheckResult,
     Claim,
@@ -34,10 +31,11 @@ from ugvbench.report.figures import (
     _band,
     _band_text,
     _need,
+    gene_bins,
+    reference_levels,
 )
 from ugvbench.report.results import ExperimentResults, Results
 from ugvbench.report.scores import final_scores, intervals, window_scores
-from ugvbench.report.stats import iqm
 from ugvbench.report.style import SERIES, method_colour, method_label, new_figure, style_context
 
 __all__ = ["ABLATION", "BEYOND_CLAIMS", "BEYOND_FIGURES", "CONTROLLERS", "check_beyond"]
@@ -53,23 +51,19 @@ CONTROLLERS = {
 
 
 def _colour(variant: str) -> str:
-    return (
-        method_colour("ga-maddpg")
-        if variant == "update-fitness"
-        else SERIES[list(CONTROLLERS).index(variant) % len(SERIES)]
-    )
+    """GA-MADDPG's colour for the paper's controller, the series' for the others."""
+    if variant == "update-fitness":
+        return method_colour("ga-maddpg")
+    return SERIES[list(CONTROLLERS).index(variant) % len(SERIES)]
 
 
-def _reference_levels(results: Results, scale: str | None) -> dict[str, float]:
+def _main_references(results: Results, scale: str | None) -> dict[str, float]:
     """main-comparison's reference policies at ``scale`` (the same scenario and budget): the
     IQM over their runs of the mean return over their episodes."""
     main = results.get("main-comparison")
     if main is None or main.scale != scale:
         return {}
-    scores = window_scores(main.episodes, "return", "last", 1.0)
-    return {
-        m: float(iqm(scores[scores.algorithm == m]["score"].to_numpy())) for m in main.references()
-    }
+    return reference_levels(main, window_scores(main.episodes, "return", "last", 1.0))
 
 
 def extra_ga_ablation(results: Results) -> Drawing:
@@ -81,7 +75,7 @@ def extra_ga_ablation(results: Results) -> Drawing:
     cs = curves(res.episodes, "scenario", variants, "episode", "return")
     if not cs:
         raise MissingData(f"{ABLATION}: no training episodes")
-    levels = _reference_levels(results, res.scale)
+    levels = _main_references(results, res.scale)
     up = res.updates[res.updates.agent == 0]
     with style_context():
         fig = new_figure(figsize=(9.0, 3.2), layout="constrained")
@@ -99,10 +93,8 @@ def extra_ga_ablation(results: Results) -> Drawing:
             g = up[up.scenario == v].sort_values("update")
             if g.empty:
                 continue
-            bins = np.minimum(np.arange(len(g)) * GA_BINS // len(g), GA_BINS - 1)
-            frame = pd.DataFrame({"update": g["update"], "value": np.log(g["hp_critic_lr"])})
-            per_bin = frame.groupby(bins).agg(update=("update", "median"), value=("value", "mean"))
-            right.plot(per_bin["update"], np.exp(per_bin["value"]), color=_colour(v), lw=1.2)
+            per_bin = gene_bins(g, "hp_critic_lr", log=True)
+            right.plot(per_bin["update"], per_bin["value"], color=_colour(v), lw=1.2)
         right.set_yscale("log")
         right.set_xlabel("gradient step")
         right.set_title("(b) critic learning rate in force")

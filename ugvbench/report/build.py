@@ -180,7 +180,9 @@ def _runs_table(results: Results) -> Table:
     return Table(header, rows)
 
 
-def _claims_blocks(claims: list[ClaimResult]) -> list[Heading | Paragraph | Table | Bullets]:
+def _claims_blocks(
+    claims: list[ClaimResult], rule: bool = True
+) -> list[Heading | Paragraph | Table | Bullets]:
     table = Table(
         ["#", "experiment", "the paper says", "the stored results give", "verdict", "why"],
         [
@@ -189,7 +191,7 @@ def _claims_blocks(claims: list[ClaimResult]) -> list[Heading | Paragraph | Tabl
         ],
     )
     blocks: list[Heading | Paragraph | Table | Bullets] = [
-        Paragraph(f"Verdict rule. {VERDICT_RULE}"),
+        *([Paragraph(f"Verdict rule. {VERDICT_RULE}")] if rule else []),
         table,
         Heading("Claim details", 3),
     ]
@@ -352,7 +354,7 @@ def make_report(
             "Claims the paper implies but never tests, checked by the same rule on the "
             'experiments of issue 17 (docs/report.md, "Beyond the paper").'
         ),
-        *_claims_blocks(report.beyond)[1:],
+        *_claims_blocks(report.beyond, rule=False),
     )
     validation = results.get(VALIDATION)
     if validation is not None:
@@ -462,37 +464,32 @@ def readme_block(made: ReportOutput, results: str, figure: str) -> str:
     """The README's claims block: the claims table of a report (claim, the paper says, what
     the results give with their 95% intervals, verdict), what it was read from and what is
     missing, and the image ``figure`` (a link, Fig. 6)."""
-    rows = [
-        [str(c.number), c.experiment, c.paper, c.result, f"**{c.verdict}**: {c.reason}"]
-        for c in made.claims
-    ]
-    header = ["#", "experiment", "the paper says", "we measured (IQM [95% interval])", "verdict"]
     by_verdict = {
         str(v): [str(c.number) for c in made.claims if c.verdict is v]
         for v in (Verdict.SUPPORTED, Verdict.NOT_SUPPORTED, Verdict.INCONCLUSIVE)
     }
     summary = "; ".join(f"{v}: {', '.join(n) or 'none'}" for v, n in by_verdict.items())
-    lines = [
-        README_BEGIN,
-        f"Read from `ugvbench report --results {results}`. Claims {summary}.",
-        "",
-        VERDICT_RULE,
-        "",
-        "| " + " | ".join(header) + " |",
-        "|" + "---|" * len(header),
-        *("| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows),
-        "",
-    ]
+    doc = Document()
+    doc.add(
+        Paragraph(f"Read from `ugvbench report --results {results}`. Claims {summary}."),
+        Paragraph(VERDICT_RULE),
+        Table(
+            ["#", "experiment", "the paper says", "we measured (IQM [95% interval])", "verdict"],
+            [
+                [str(c.number), c.experiment, c.paper, c.result, f"**{c.verdict}**: {c.reason}"]
+                for c in made.claims
+            ],
+        ),
+    )
     if made.missing:
-        lines += [
-            f"Missing from {results} ({len(made.missing)}; the report lists them):",
-            "",
-            *(f"- {m}" for m in made.missing),
-            "",
-        ]
+        doc.add(
+            Paragraph(f"Missing from {results} ({len(made.missing)}; the report lists them):"),
+            Bullets(made.missing),
+        )
     if FIG6 in made.figures:
-        lines += [f"![Fig. 6 analogue: the return of every method]({figure})", ""]
-    return "\n".join([*lines, README_END]) + "\n"
+        caption = f"Fig. 6 of the report of {results}."
+        doc.add(Image("Fig. 6 analogue: the return of every method", figure, caption))
+    return f"{README_BEGIN}\n{doc.to_markdown()}{README_END}\n"
 
 
 def write_readme_block(path: Path, block: str) -> None:

@@ -48,6 +48,7 @@ from ugvbench.experiment.store import (
     LABELS,
     TABLES,
     git_commit,
+    is_bundle,
     manifest_digest,
     manifest_problem,
     read_regular,
@@ -97,12 +98,6 @@ class BundleExperiment:
     failed: list[dict[str, Any]] = field(default_factory=list)
     superseded: list[dict[str, Any]] = field(default_factory=list)
     other_scales: dict[str, int] = field(default_factory=dict)
-
-
-def is_bundle(root: Path) -> bool:
-    """Whether ``root`` is a bundle (holds ``bundle.json``)."""
-    p = Path(root) / BUNDLE_FILE
-    return p.exists() or p.is_symlink()
 
 
 def _json_bytes(data: object) -> bytes:

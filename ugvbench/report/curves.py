@@ -54,7 +54,7 @@ class Curve:
     window: int
     #: The x span of the trailing mean: ``window`` points times their spacing (episodes or
     #: gradient steps where the table is in windows, :mod:`ugvbench.report.windows`).
-    span: int = 0
+    span: int
 
 
 def learning_curve(
@@ -84,7 +84,7 @@ def learning_curve(
     keep = np.unique(np.linspace(0, len(xs) - 1, min(points, len(xs))).round().astype(int))
     est, low, high = bootstrap_band(values[:, keep], seed=seed)
     spacing = int(np.median(np.diff(xs))) if len(xs) > 1 else 1
-    return Curve(label, xs[keep], est, low, high, wide.shape[0], w, span=w * max(1, spacing))
+    return Curve(label, xs[keep], est, low, high, wide.shape[0], w, w * max(1, spacing))
 
 
 def curves(

@@ -112,7 +112,7 @@ def _method_curves(
 REFERENCE_STYLES = {"zero": "--", "random": ":", "scripted": "-."}
 
 
-def _reference_levels(res: ExperimentResults, scores: pd.DataFrame) -> dict[str, float]:
+def reference_levels(res: ExperimentResults, scores: pd.DataFrame) -> dict[str, float]:
     """Per reference policy: the IQM over its runs of their ``scores`` (one per run, from
     :mod:`ugvbench.report.scores`)."""
     return {
@@ -137,7 +137,7 @@ def _comparison(res: ExperimentResults, metric: str, title: str) -> Drawing:
     if not cs:
         raise MissingData(f"{res.name}: no training episodes")
     # a fixed policy's episodes are all alike: the mean over all of them
-    levels = _reference_levels(res, window_scores(res.episodes, metric, "last", 1.0))
+    levels = reference_levels(res, window_scores(res.episodes, metric, "last", 1.0))
     with style_context():
         fig = new_figure(figsize=(6.4, 3.4), layout="constrained")
         ax = fig.subplots()
@@ -383,6 +383,18 @@ HYPERPARAMETERS = {
 GA_BINS = 40
 
 
+def gene_bins(steps: pd.DataFrame, column: str, log: bool) -> pd.DataFrame:
+    """A gene over ``steps`` (rows sorted by ``update``) in :data:`GA_BINS` equal spans: the
+    median step and the mean gene of each (geometric where ``log``: rates and tau)."""
+    bins = np.minimum(np.arange(len(steps)) * GA_BINS // len(steps), GA_BINS - 1)
+    values = np.log(steps[column]) if log else steps[column]
+    frame = pd.DataFrame({"update": steps["update"], "value": values})
+    per_bin = frame.groupby(bins).agg(update=("update", "median"), value=("value", "mean"))
+    if log:
+        per_bin["value"] = np.exp(per_bin["value"])
+    return per_bin
+
+
 def extra_ga_hyperparameters(results: Results) -> Drawing:
     """GA-MADDPG's genes over training: per seed, the mean over each bin of gradient steps of
     the genes in force (geometric for the rates and tau). The genome rotates through the
@@ -398,14 +410,7 @@ def extra_ga_hyperparameters(results: Results) -> Drawing:
             zip(axes, HYPERPARAMETERS.items(), strict=True)
         ):
             for s, (seed, g) in enumerate(up.sort_values("update").groupby("seed")):
-                bins = np.minimum(np.arange(len(g)) * GA_BINS // len(g), GA_BINS - 1)
-                values = np.log(g[col]) if log else g[col]  # rates and tau: geometric means
-                frame = pd.DataFrame({"update": g["update"], "value": values})
-                per_bin = frame.groupby(bins).agg(
-                    update=("update", "median"), value=("value", "mean")
-                )
-                if log:
-                    per_bin["value"] = np.exp(per_bin["value"])
+                per_bin = gene_bins(g, col, log)
                 ax.plot(
                     per_bin["update"], per_bin["value"], color=f"C{s}", lw=1.0, label=f"seed {seed}"
                 )
@@ -459,7 +464,7 @@ def _final_rows(exps: Sequence[ExperimentResults]) -> list[_Row]:
             for m, g in scores.groupby("algorithm", observed=True)
             if m != "ga-maddpg" and base.size
         }
-        refs = _reference_levels(res, every)
+        refs = reference_levels(res, every)
         rows.append(_Row(res.name, "final evaluation return", intervals(scores), pois, refs))
     common = set.intersection(*(set(t.algorithm) for t in per_task))
     one_scale = len({res.scale for res in exps}) == 1  # never pool different budgets

@@ -36,7 +36,7 @@ from ugvbench.report.bundle import (
     read_bundle,
     read_bundle_experiment,
 )
-from ugvbench.report.windows import windowed_episodes, windowed_updates
+from ugvbench.report.windows import WINDOWED
 
 __all__ = ["ExperimentResults", "Results", "check_results_root", "load_results", "trains"]
 
@@ -221,11 +221,7 @@ def _empty() -> dict[str, pd.DataFrame]:
 
 def windowed(tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
     """A store's tables at the report's resolution: episodes and updates in windows."""
-    return {
-        **tables,
-        "episodes": windowed_episodes(tables["episodes"]),
-        "updates": windowed_updates(tables["updates"]),
-    }
+    return {**tables, **{t: reduce(tables[t]) for t, reduce in WINDOWED.items()}}
 
 
 def load_experiment(

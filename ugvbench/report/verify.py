@@ -28,7 +28,7 @@ from ugvbench.experiment.run_files import StoreError
 from ugvbench.experiment.runner import WALL_COLUMNS
 from ugvbench.experiment.store import TABLES, ExperimentStore
 from ugvbench.report.bundle import bundle_columns, read_bundle, read_bundle_experiment
-from ugvbench.report.results import windowed
+from ugvbench.report.windows import WINDOWED
 
 __all__ = ["RunCheck", "TableCheck", "Verification", "verify_bundle"]
 
@@ -104,33 +104,31 @@ def _check_run(
     store: ExperimentStore, mine: dict, theirs: dict, bundled: dict[str, pd.DataFrame]
 ) -> list[TableCheck]:
     run_id = mine["run_id"]
-    checks = []
     same_config = (
         mine["run_config"] == theirs["run_config"] and mine["resolved"] == theirs["resolved"]
     )
-    checks.append(
-        TableCheck(
-            "config",
-            same_config,
-            "run config and resolved config equal"
-            if same_config
-            else "the run or resolved config differs from the bundle's manifest",
-        )
-    )
-    new = windowed({t: store.read(t, strict=True, run_ids={run_id}) for t in TABLES})
+    config = "equal" if same_config else "differ from the bundle's manifest"
+    config = f"run config and resolved config {config}"
+    checks = [TableCheck("config", same_config, config)]
+    # the files whose sha256 is not the original's are compared at the bundle's resolution
+    # (the episodes always: their wall clocks differ); only those are read
+    differ = [k for k in HASHED if mine["files"][k]["sha256"] != theirs["files"][k]["sha256"]]
+    tables = [t for t in ("episodes", *differ) if t in TABLES]
+    new = {t: store.read(t, strict=True, run_ids={run_id}) for t in tables}
+    new |= {t: WINDOWED[t](new[t]) for t in tables if t in WINDOWED}  # the bundle's resolution
     for kind in ("episodes", *HASHED):
-        if kind in HASHED and mine["files"][kind]["sha256"] == theirs["files"][kind]["sha256"]:
+        if kind not in differ and kind != "episodes":
             digest = mine["files"][kind]["sha256"][:12]
-            detail = f"identical to the original run's file (sha256 {digest})"
-            checks.append(TableCheck(kind, True, detail))
+            checks.append(
+                TableCheck(kind, True, f"identical to the original run's file (sha256 {digest})")
+            )
         elif kind == "policies":
             checks.append(
                 TableCheck(kind, False, "the weights' sha256 differs from the original's")
             )
         else:
-            old = bundled[kind][bundled[kind]["run_id"] == run_id]
-            check = _difference(kind, new[kind], old)
-            if kind in HASHED:  # equal at the bundle's resolution, yet not the same file
+            check = _difference(kind, new[kind], bundled[kind][bundled[kind]["run_id"] == run_id])
+            if kind != "episodes":  # equal at the bundle's resolution, yet not the same file
                 check = TableCheck(
                     kind, False, f"sha256 differs from the original's; {check.detail}"
                 )

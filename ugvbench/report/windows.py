@@ -27,12 +27,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-LABELS = ("experiment", "scenario", "algorithm", "seed", "run_id")
+from ugvbench.experiment.store import LABELS
 
 __all__ = [
     "EPISODE_SPREADS",
     "EPISODE_WINDOWS",
     "UPDATE_WINDOWS",
+    "WINDOWED",
     "window_length",
     "windowed_episodes",
     "windowed_updates",
@@ -51,10 +52,12 @@ EPISODE_SPREADS = ("return_sd", "comm_return_sd")
 ROWS = "window_rows"
 
 
-def window_length(rows: int, windows: int) -> int:
-    """Rows per window for a run of ``rows`` rows cut into about ``windows``: ``rows //
-    windows``, at least 1 (so at most ``2 windows - 1`` windows, the last one shorter)."""
-    return max(1, int(rows) // windows)
+def window_length(rows: int | np.ndarray, windows: int) -> int | np.ndarray:
+    """Rows per window for a run of ``rows`` rows (or an array of runs' rows) cut into about
+    ``windows``: ``rows // windows``, at least 1 (so at most ``2 windows - 1`` windows, the
+    last one shorter)."""
+    out = np.maximum(1, np.asarray(rows, dtype=np.int64) // windows)
+    return int(out) if out.ndim == 0 else out
 
 
 def _reduce(
@@ -75,14 +78,14 @@ def _reduce(
     index_values = df[index].to_numpy(dtype=np.int64)
     length = np.zeros(len(runs), dtype=np.int64)
     np.maximum.at(length, run_code, index_values + 1)
-    step = np.maximum(1, length // windows)[run_code]
+    step = window_length(length, windows)[run_code]
     # one int64 key per (run, keys, window), ordered so
     key = run_code.astype(np.int64)
     for k in keys:
         codes = df[k].to_numpy(dtype=np.int64)
         key = key * (int(codes.max()) + 1) + codes
-    windows = index_values // step
-    key = key * (int(windows.max()) + 1) + windows
+    window = index_values // step
+    key = key * (int(window.max()) + 1) + window
     grouped = df.groupby(key, sort=True)
     how = {c: "first" for c in (*labels, *keys) if c != index}
     how[index] = "max"
@@ -104,3 +107,7 @@ def windowed_updates(updates: pd.DataFrame) -> pd.DataFrame:
     """An updates table (one row per gradient step and agent) reduced to windows of gradient
     steps, per agent (module doc)."""
     return _reduce(updates, "update", UPDATE_WINDOWS, keys=("agent",))
+
+
+#: The tables the report reads in windows, and the function that makes them.
+WINDOWED = {"episodes": windowed_episodes, "updates": windowed_updates}
