@@ -14,7 +14,7 @@ LOCK_VENV := .venv-lock
 LOCK_FLAGS := --quiet --extra dev --extra ray --all-build-deps --allow-unsafe --generate-hashes \
 	--strip-extras --no-emit-index-url --no-emit-find-links --constraint lock-pins.txt
 
-EXPERIMENTS := main-comparison generalisation-1 generalisation-2 mobile-vs-fixed-bs ga-ablation validation-spread
+EXPERIMENTS := main-comparison generalisation-1 generalisation-2 mobile-vs-fixed-bs ga-ablation reward-sensitivity ugv-scaling validation-spread
 RESULTS ?= results
 
 .PHONY: venv lock lock-upgrade check-lock test test-ray lint format bench figures report \

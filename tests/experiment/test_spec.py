@@ -40,6 +40,8 @@ def test_the_four_paper_experiments_and_the_validation_load_with_their_methods()
         "generalisation-2",
         "main-comparison",
         "mobile-vs-fixed-bs",
+        "reward-sensitivity",
+        "ugv-scaling",
         "validation-spread",
     ]
     spread = load_spec("validation-spread")

@@ -148,12 +148,14 @@ def write_synthetic(
     tag: str = "",
     n_updates: int = UPDATES,
     variant_levels: Levels | None = None,
+    cell_levels: dict[str, Levels] | None = None,
 ) -> Path:
     """A synthetic store of the experiment's variants under ``root``: each method's final
     return near ``levels[m]``, reached with time constant ``taus[m]`` (default 15 episodes);
     ``budget`` is the episodes recorded in the manifest and in the tables (at least the
     fixture's 100; ``n_updates`` gradient steps), ``tag`` makes other run ids;
-    ``variant_levels`` adds a level per variant."""
+    ``variant_levels`` adds a level per variant, ``cell_levels[variant][method]`` one per
+    method in a variant. Each run's manifest records a wall time of one minute per UGV."""
     spec = load_spec(experiment)
     store = ExperimentStore(root, experiment)
     store.check_schema(create=True)
@@ -171,14 +173,17 @@ def write_synthetic(
                     algorithm,
                     variant.name,
                     seed,
-                    level + (variant_levels or {}).get(variant.name, 0.0),
+                    level
+                    + (variant_levels or {}).get(variant.name, 0.0)
+                    + (cell_levels or {}).get(variant.name, {}).get(algorithm, 0.0),
                     spread,
                     tau,
                     worsening,
                     max(budget, EPISODES),
                     n_updates,
                 )
-                result = RunResult(ep, up, ev, tr, policy={}, timing={}, config={"env": env})
+                timing = {"total_s": 60.0 * env.get("n_ugvs", 1)}
+                result = RunResult(ep, up, ev, tr, policy={}, timing=timing, config={"env": env})
                 store.write_run(run, result, started="2026-01-01T00:00:00")
     return root
 

@@ -12,7 +12,7 @@ def test_the_ablation_claims_compare_the_controllers_final_returns(write_results
     root = write_results("ga-ablation", {"ga-maddpg": 0.0}, seeds=3, variant_levels=levels)
     write_results("main-comparison", REFERENCES, seeds=3)
     results = load_results(root, ["ga-ablation", "main-comparison"])
-    nine, ten = check_beyond(results)
+    nine, ten, _ = check_beyond(results)
     assert (nine.number, str(nine.verdict)) == (9, "supported"), nine
     assert "update fitness (the paper's)" in nine.result and "return fitness" in nine.result
     assert (ten.number, str(ten.verdict)) == (10, "supported"), ten
@@ -30,8 +30,8 @@ def test_the_ablation_claims_compare_the_controllers_final_returns(write_results
 
 def test_a_missing_controller_or_experiment_is_inconclusive_and_said(write_results):
     root = write_results("mobile-vs-fixed-bs", {"ga-maddpg": 1.0}, seeds=3)
-    nine, _ = check_beyond(load_results(root, ["ga-ablation"]))
+    nine, *_ = check_beyond(load_results(root, ["ga-ablation"]))
     assert str(nine.verdict) == "inconclusive" and "ga-ablation is missing" in nine.reason
     root = write_results("ga-ablation", {"ga-maddpg": 1.0}, seeds=2)
-    nine, _ = check_beyond(load_results(root, ["ga-ablation"]))
+    nine, *_ = check_beyond(load_results(root, ["ga-ablation"]))
     assert str(nine.verdict) == "inconclusive" and "too few seeds: 2" in nine.reason

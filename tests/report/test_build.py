@@ -27,6 +27,9 @@ def full_results(tmp_path_factory: pytest.TempPathFactory) -> Path:
     write_synthetic(root, "validation-spread", SPREAD, seeds=3)
     ablation = {"update-fitness": 10.0, "return-fitness": 0.0, "random-search": -5.0}
     write_synthetic(root, "ga-ablation", {"ga-maddpg": 5.0}, seeds=3, variant_levels=ablation)
+    four = {m: ALL_TEN[m] for m in ("ga-maddpg", "maddpg", "r-maddpg", "masac")}
+    write_synthetic(root, "reward-sensitivity", four, seeds=3)
+    write_synthetic(root, "ugv-scaling", {"ga-maddpg": 20.0, "maddpg": 10.0}, seeds=3)
     return root
 
 
@@ -50,7 +53,8 @@ def test_every_figure_and_the_claims_from_synthetic_results(full_results, tmp_pa
     md = _check_outputs(out, made)
     assert made.missing == [] and made.missing_figures == {}
     assert "Nothing is missing." in md and "Verdict rule." in md
-    rows = [line for line in md.splitlines() if re.match(r"\| [1-8] \| ", line)]
+    paper = md.split("## The paper's claims")[1].split("## ")[0]
+    rows = [line for line in paper.splitlines() if re.match(r"\| [1-8] \| ", line)]
     assert len(rows) == 8
     verdicts = {int(r.split("|")[1]): r.split("|")[5].strip() for r in rows}
     # GA-MADDPG is best everywhere; with the rivals' time constant but a higher asymptote it
@@ -60,17 +64,24 @@ def test_every_figure_and_the_claims_from_synthetic_results(full_results, tmp_pa
     assert "| main-comparison | small | 39 |" in md and "ugvbench: 0.1.0" in md
     lock = lock_provenance()  # the runs were written in this process, under this lock
     assert f"locked environments: requirements.lock sha256 {lock['sha256'][:12]}" in md
-    assert md.count("(138 runs)") == 1
+    assert md.count("(198 runs)") == 1
     runs = md.split("## Runs used")[1]
     assert runs.count("| main-comparison | main |") == 39 and runs.count("| small") == 0
     assert (
-        sum(line.startswith("| ") for line in runs.splitlines()) == 2 + 12 + 39 + 24 + 24 + 6 + 33
+        sum(line.startswith("| ") for line in runs.splitlines())
+        == 2 + 12 + 39 + 24 + 24 + 6 + 48 + 12 + 33
     )  # header, rule, runs
     # beyond the paper: the ablation's claims, the update fitness above the others
     beyond = md.split("## Beyond the paper")[1].split("## ")[0]
     assert re.search(r"\| 9 \| ga-ablation \|.*\| supported \|", beyond), beyond
     assert re.search(r"\| 10 \| ga-ablation \|.*\| supported \|", beyond), beyond
-    assert [c.number for c in made.beyond] == [9, 10]
+    assert re.search(r"\| 11 \| ugv-scaling \|.*\| supported \|", beyond), beyond
+    assert [c.number for c in made.beyond] == [9, 10, 11]
+    # claims 1-3 keep their verdicts under every reward setting (the same levels in each)
+    table = md.split("### Claims 1-3 under other reward weights")[1].split("\n## ")[0]
+    assert "| claim | both weights 1 | w_comm 0.5 | w_comm 2 | w_dist 0.5 | w_dist 2 |" in table
+    assert table.count("kept: supported in every setting") == 3, table
+    assert "flips" not in made.summary()
     # the reference policies: context of the claims (never rivals: scripted is above all)
     refs = md.split("Reference policies, which never train")[1].split("## ")[0]
     items = [line for line in refs.splitlines() if line.startswith("- ")]
@@ -104,6 +115,8 @@ def test_missing_experiments_are_reported_and_the_rest_is_drawn(tmp_path):
         "fig10-generalisation-2",
         "fig11-mobile-vs-fixed-bs",
         "extra-ga-ablation",
+        "extra-reward-sensitivity",
+        "extra-ugv-scaling",
         "extra-validation-spread",
     }
     assert (tmp_path / "out" / "fig06-return-all-methods.png").is_file()

@@ -1,5 +1,7 @@
 """Beyond the paper (issue 17): the experiments a reviewer would ask for, their figures and the
-claims rows they decide, by the report's verdict rule.
+claims rows they decide, by the report's verdict rule: the fitness ablation (here), the reward
+weights (:mod:`ugvbench.report.sensitivity`) and the number of UGVs
+(:mod:`ugvbench.report.scaling`, claim 11).
 
 ``ga-ablation`` (``experiments/ga-ablation.toml``): GA-MADDPG's genome under four controllers on
 ``main``, the paper's update-contribution fitness, a return fitness (PBT-style), the frozen
@@ -28,14 +30,16 @@ from ugvbench.report.figures import (
     Drawing,
     FigureEntry,
     MissingData,
-    _band,
-    _band_text,
-    _need,
+    band_text,
+    draw_band,
     gene_bins,
+    need,
     reference_levels,
 )
 from ugvbench.report.results import ExperimentResults, Results
+from ugvbench.report.scaling import SCALING_CLAIM, extra_ugv_scaling
 from ugvbench.report.scores import final_scores, intervals, window_scores
+from ugvbench.report.sensitivity import extra_reward_sensitivity
 from ugvbench.report.style import SERIES, method_colour, method_label, new_figure, style_context
 
 __all__ = ["ABLATION", "BEYOND_CLAIMS", "BEYOND_FIGURES", "CONTROLLERS", "check_beyond"]
@@ -70,7 +74,7 @@ def extra_ga_ablation(results: Results) -> Drawing:
     """(a) return over episodes per controller, with the reference policies; (b) the critic
     learning rate in force over gradient steps per controller (geometric mean per bin over
     the steps of all seeds)."""
-    res = _need(results, ABLATION)
+    res = need(results, ABLATION)
     variants = [v for v in CONTROLLERS if v in set(res.episodes.scenario)]
     cs = curves(res.episodes, "scenario", variants, "episode", "return")
     if not cs:
@@ -81,7 +85,7 @@ def extra_ga_ablation(results: Results) -> Drawing:
         fig = new_figure(figsize=(9.0, 3.2), layout="constrained")
         left, right = fig.subplots(1, 2)
         for c in cs:
-            _band(left, c, _colour(c.label), CONTROLLERS[c.label], c.label == "update-fitness")
+            draw_band(left, c, _colour(c.label), CONTROLLERS[c.label], c.label == "update-fitness")
         for m, level in levels.items():
             style = REFERENCE_STYLES.get(m, "--")
             label = f"{method_label(m)} (reference)"
@@ -104,7 +108,7 @@ def extra_ga_ablation(results: Results) -> Drawing:
     refs = " Reference lines: main-comparison's policies that never train." if levels else ""
     caption = (
         f"GA-MADDPG's genome under four controllers, {ABLATION} at the {res.scale} scale: (a) "
-        f"return over training, {_band_text(cs, 'episodes')}{refs} (b) The critic learning rate "
+        f"return over training, {band_text(cs, 'episodes')}{refs} (b) The critic learning rate "
         "in force, geometric mean over each of "
         f"{GA_BINS} spans of gradient steps (all seeds)."
     )
@@ -148,8 +152,14 @@ BEYOND_CLAIMS: list[Claim] = [
     ),
 ]
 
+BEYOND_CLAIMS.append(SCALING_CLAIM)
+
 BEYOND_FIGURES = [
-    FigureEntry("extra-ga-ablation", "GA-MADDPG's fitness ablation", extra_ga_ablation)
+    FigureEntry("extra-ga-ablation", "GA-MADDPG's fitness ablation", extra_ga_ablation),
+    FigureEntry(
+        "extra-reward-sensitivity", "Ranks under other reward weights", extra_reward_sensitivity
+    ),
+    FigureEntry("extra-ugv-scaling", "More UGVs", extra_ugv_scaling),
 ]
 
 

@@ -31,6 +31,13 @@ from ugvbench.report.results import (
     load_results,
 )
 from ugvbench.report.scores import final_scores, intervals
+from ugvbench.report.sensitivity import (
+    SENSITIVITY,
+    Robustness,
+    best_other,
+    flip_sentences,
+    robustness,
+)
 from ugvbench.report.stats import Interval
 from ugvbench.report.style import check_formats, method_label, save_figure
 from ugvbench.report.validation import EXPERIMENT as VALIDATION
@@ -68,6 +75,19 @@ class ReportOutput:
     claims: list[ClaimResult] = field(default_factory=list)
     #: the claims beyond the paper (:mod:`ugvbench.report.beyond`), numbered after its eight
     beyond: list[ClaimResult] = field(default_factory=list)
+    #: claims 1-3 under every reward setting (:mod:`ugvbench.report.sensitivity`)
+    sensitivity: list[Robustness] = field(default_factory=list)
+
+    def summary(self) -> str:
+        """The verdict counts of the paper's claims, and any verdict that flips with the
+        reward weights: the report's and the README's first lines."""
+        by_verdict = {
+            str(v): [str(c.number) for c in self.claims if c.verdict is v]
+            for v in (Verdict.SUPPORTED, Verdict.NOT_SUPPORTED, Verdict.INCONCLUSIVE)
+        }
+        counts = "; ".join(f"{v}: {', '.join(n) or 'none'}" for v, n in by_verdict.items())
+        return " ".join([f"Claims {counts}.", *flip_sentences(self.sensitivity)])
+
     documents: list[Path] = field(default_factory=list)
     jobs: int = 1
 
@@ -202,6 +222,33 @@ def _claims_blocks(
             Bullets(items or ["-"]),
         ]
     return blocks
+
+
+def _sensitivity_blocks(
+    results: Results, rows: list[Robustness]
+) -> list[Heading | Paragraph | Table]:
+    """Claims 1-3 in every reward setting of reward-sensitivity, and whether each is kept."""
+    blocks: list[Heading | Paragraph | Table] = [
+        Heading("Claims 1-3 under other reward weights", 3)
+    ]
+    labels = list(rows[0].verdicts) if rows else []
+    if not labels:
+        return [*blocks, Paragraph(f"{SENSITIVITY}: no complete run stored.")]
+    fourth = best_other(results)
+    blocks.append(
+        Paragraph(
+            f"{SENSITIVITY}: claims 1-3 checked by the same rule on the study's methods in each "
+            "setting (one reward weight halved or doubled; both at 1 is main-comparison's runs "
+            "of the same methods where stored at the same scale and budget). A verdict flips "
+            "when it is supported in one setting and not supported in another."
+            + (f" {fourth}" if fourth else "")
+        )
+    )
+    table = Table(
+        ["claim", *labels, "in every setting"],
+        [[str(r.number), *(str(r.verdicts[k].verdict) for k in labels), r.summary()] for r in rows],
+    )
+    return [*blocks, table]
 
 
 def _ci(i: Interval) -> str:
@@ -345,7 +392,12 @@ def make_report(
     doc.add(Bullets(report.missing) if report.missing else Paragraph("Nothing is missing."))
 
     report.claims = check_claims(results)
-    doc.add(Heading("The paper's claims"), *_claims_blocks(report.claims))
+    report.sensitivity = robustness(results)
+    doc.add(
+        Heading("The paper's claims"),
+        Paragraph(report.summary()),
+        *_claims_blocks(report.claims),
+    )
     doc.add(*_references_blocks(results))
     report.beyond = check_beyond(results)
     doc.add(
@@ -355,6 +407,7 @@ def make_report(
             'experiments of issue 17 (docs/report.md, "Beyond the paper").'
         ),
         *_claims_blocks(report.beyond, rule=False),
+        *_sensitivity_blocks(results, report.sensitivity),
     )
     validation = results.get(VALIDATION)
     if validation is not None:
@@ -464,14 +517,9 @@ def readme_block(made: ReportOutput, results: str, figure: str) -> str:
     """The README's claims block: the claims table of a report (claim, the paper says, what
     the results give with their 95% intervals, verdict), what it was read from and what is
     missing, and the image ``figure`` (a link, Fig. 6)."""
-    by_verdict = {
-        str(v): [str(c.number) for c in made.claims if c.verdict is v]
-        for v in (Verdict.SUPPORTED, Verdict.NOT_SUPPORTED, Verdict.INCONCLUSIVE)
-    }
-    summary = "; ".join(f"{v}: {', '.join(n) or 'none'}" for v, n in by_verdict.items())
     doc = Document()
     doc.add(
-        Paragraph(f"Read from `ugvbench report --results {results}`. Claims {summary}."),
+        Paragraph(f"Read from `ugvbench report --results {results}`. {made.summary()}"),
         Paragraph(VERDICT_RULE),
         Table(
             ["#", "experiment", "the paper says", "we measured (IQM [95% interval])", "verdict"],

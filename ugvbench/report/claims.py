@@ -50,6 +50,7 @@ __all__ = [
     "check_claims",
     "combine",
     "fmt",
+    "judge",
     "sign",
     "within",
 ]
@@ -166,12 +167,15 @@ CheckResult = tuple[list[Part], str, list[str], dict[str, int]]
 
 @dataclass(frozen=True)
 class Claim:
-    """A claim of the paper and the function that checks it."""
+    """A claim of the paper and the function that checks it; ``gather`` gives the results it
+    checks (by default those of ``experiment``; a claim over several experiments merges
+    them)."""
 
     number: int
     experiment: str
     paper: str
     check: Callable[[ExperimentResults], CheckResult]
+    gather: Callable[[Results], ExperimentResults | None] | None = None
 
 
 def _order_parts(
@@ -269,9 +273,16 @@ def _negated(i: Interval) -> Interval:
     return Interval(-i.estimate, -i.high, -i.low, i.n)
 
 
+#: Claim 3's methods: the two that the paper says beat the five.
+CLAIM3_WINNERS = ["maddpg", "r-maddpg"]
+CLAIM3_LOSERS = ["masac", "mappo", "rmappo", "mad3pg", "mqmix"]
+
+
 def _claim3(res: ExperimentResults) -> CheckResult:
-    winners = ["maddpg", "r-maddpg"]
-    losers = ["masac", "mappo", "rmappo", "mad3pg", "mqmix"]
+    """The pairwise orders among the methods the experiment names (all seven in
+    main-comparison; a study of fewer methods tests the pairs it has)."""
+    winners = [m for m in CLAIM3_WINNERS if m in res.expected_methods]
+    losers = [m for m in CLAIM3_LOSERS if m in res.expected_methods]
     scores = final_scores(res.evals)
     ivs = intervals(scores)
     parts = _order_parts(ivs, winners, losers)
@@ -421,7 +432,12 @@ CLAIMS: list[Claim] = [
 
 def check_claim(claim: Claim, results: Results) -> ClaimResult:
     """One claim against the results, with the verdict rule applied."""
-    res = results.get(claim.experiment)
+    res = claim.gather(results) if claim.gather else results.get(claim.experiment)
+    return judge(claim, res)
+
+
+def judge(claim: Claim, res: ExperimentResults | None) -> ClaimResult:
+    """One claim against one experiment's results (None: missing), by the verdict rule."""
     if res is None:
         return ClaimResult(
             claim.number,

@@ -68,7 +68,7 @@ class FigureEntry:
 
 
 # --- helpers -------------------------------------------------------------------------------
-def _need(results: Results, name: str) -> ExperimentResults:
+def need(results: Results, name: str) -> ExperimentResults:
     if name not in results.experiments:
         raise MissingData(f"experiment {name} was not asked for")
     res = results.get(name)
@@ -77,7 +77,7 @@ def _need(results: Results, name: str) -> ExperimentResults:
     return res
 
 
-def _band(ax: Axes, c: Curve, colour: str, label: str, bold: bool = False) -> None:
+def draw_band(ax: Axes, c: Curve, colour: str, label: str, bold: bool = False) -> None:
     ax.fill_between(c.x, c.low, c.high, color=colour, alpha=0.18, lw=0, zorder=2 + bold)
     ax.plot(c.x, c.estimate, color=colour, lw=2.0 if bold else 1.2, label=label, zorder=3 + bold)
 
@@ -88,7 +88,7 @@ def _seeds_text(cs: Sequence[Curve]) -> str:
     return f"{n} seed{'s' if runs[-1] > 1 else ''}"
 
 
-def _band_text(cs: Sequence[Curve], unit: str) -> str:
+def band_text(cs: Sequence[Curve], unit: str) -> str:
     windows = sorted({c.span for c in cs})
     w = (
         f"{windows[0]} {unit}"
@@ -142,7 +142,9 @@ def _comparison(res: ExperimentResults, metric: str, title: str) -> Drawing:
         fig = new_figure(figsize=(6.4, 3.4), layout="constrained")
         ax = fig.subplots()
         for k, c in enumerate(cs):
-            _band(ax, c, method_colour(c.label, k), method_label(c.label), c.label == "ga-maddpg")
+            draw_band(
+                ax, c, method_colour(c.label, k), method_label(c.label), c.label == "ga-maddpg"
+            )
         _reference_lines(ax, levels)
         ax.set_xlabel("episode")
         ax.set_ylabel(METRIC_LABELS[metric])
@@ -155,14 +157,14 @@ def _comparison(res: ExperimentResults, metric: str, title: str) -> Drawing:
         if levels
         else ""
     )
-    caption = f"{title}, {res.name} at the {res.scale} scale. {_band_text(cs, 'episodes')}{refs}"
+    caption = f"{title}, {res.name} at the {res.scale} scale. {band_text(cs, 'episodes')}{refs}"
     return Drawing(fig, caption)
 
 
 # --- Fig. 5 ----------------------------------------------------------------------------------
 def fig05_training_metrics(results: Results) -> Drawing:
     """Fig. 5: GA-MADDPG's communication return, collisions and outside times over training."""
-    res = _need(results, "main-comparison")
+    res = need(results, "main-comparison")
     ep = res.episodes[res.episodes.algorithm == "ga-maddpg"]
     if ep.empty:
         raise MissingData("main-comparison: no GA-MADDPG run")
@@ -174,14 +176,14 @@ def fig05_training_metrics(results: Results) -> Drawing:
         for k, (ax, metric) in enumerate(zip(axes, metrics, strict=True)):
             for c in curves(ep, "algorithm", ["ga-maddpg"], "episode", metric):
                 drawn.append(c)
-                _band(ax, c, method_colour("ga-maddpg"), "GA-MADDPG")
+                draw_band(ax, c, method_colour("ga-maddpg"), "GA-MADDPG")
             ax.set_title(f"({panel_label(k)}) {METRIC_LABELS[metric]}")
             ax.set_xlabel("episode")
             ax.grid(alpha=0.3, lw=0.5)
     caption = (
         "Fig. 5 analogue: GA-MADDPG's (a) communication return, (b) collisions and (c) outside "
         f"times per training episode, main-comparison at the {res.scale} scale. "
-        + _band_text(drawn, "episodes")
+        + band_text(drawn, "episodes")
     )
     return Drawing(fig, caption)
 
@@ -189,25 +191,25 @@ def fig05_training_metrics(results: Results) -> Drawing:
 # --- Fig. 6, 9, 10 -----------------------------------------------------------------------------
 def fig06_return(results: Results) -> Drawing:
     """Fig. 6: return over episodes of every method of the main comparison."""
-    return _comparison(_need(results, "main-comparison"), "return", "Return of all methods")
+    return _comparison(need(results, "main-comparison"), "return", "Return of all methods")
 
 
 def fig09_generalisation_1(results: Results) -> Drawing:
     """Fig. 9: return over episodes in generalisation environment 1 (4 UGVs, 7 obstacles)."""
-    res = _need(results, "generalisation-1")
+    res = need(results, "generalisation-1")
     return _comparison(res, "return", "Generalisation 1: 4 UGVs, 7 obstacles")
 
 
 def fig10_generalisation_2(results: Results) -> Drawing:
     """Fig. 10: return over episodes in generalisation environment 2 (2 UGVs, 3 obstacles)."""
-    res = _need(results, "generalisation-2")
+    res = need(results, "generalisation-2")
     return _comparison(res, "return", "Generalisation 2: 2 UGVs, 3 obstacles")
 
 
 # --- Fig. 7 ----------------------------------------------------------------------------------
 def fig07_critic_loss(results: Results) -> Drawing:
     """Fig. 7: critic loss over updates, GA-MADDPG per agent and every method."""
-    res = _need(results, "main-comparison")
+    res = need(results, "main-comparison")
     up = res.updates.dropna(subset=["critic_loss"])
     if up.empty:
         raise MissingData("main-comparison: no gradient step recorded")
@@ -222,11 +224,11 @@ def fig07_critic_loss(results: Results) -> Drawing:
         n_ugvs = res.env_config(ga.run_id.iloc[0]).n_ugvs if not ga.empty else 0
         for k, c in enumerate(per_agent):
             name = f"UGV {c.label}" if int(c.label) < n_ugvs else "mobile BS"
-            _band(left, c, f"C{k}", name)
+            draw_band(left, c, f"C{k}", name)
         left.set_title("(a) GA-MADDPG, per agent")
         left.legend()
         for k, c in enumerate(per_method):
-            _band(
+            draw_band(
                 right, c, method_colour(c.label, k), method_label(c.label), c.label == "ga-maddpg"
             )
         right.set_title("(b) every method (mean over agents)")
@@ -242,7 +244,7 @@ def fig07_critic_loss(results: Results) -> Drawing:
         "Fig. 7 analogue: the critic (TD) loss of eq. 21 over gradient steps, main-comparison at "
         f"the {res.scale} scale; (a) GA-MADDPG's agents, (b) each method's mean over agents "
         "(MAPPO/RMAPPO: value loss; MQMIX: the mixer's TD loss). "
-        + _band_text(drawn, "gradient steps")
+        + band_text(drawn, "gradient steps")
     )
     return Drawing(fig, caption)
 
@@ -250,7 +252,7 @@ def fig07_critic_loss(results: Results) -> Drawing:
 # --- Fig. 8 ----------------------------------------------------------------------------------
 def fig08_paths(results: Results) -> Drawing:
     """Fig. 8: UGV paths of the final GA-MADDPG policy over the radio map."""
-    res = _need(results, "main-comparison")
+    res = need(results, "main-comparison")
     tr = res.trajectories[res.trajectories.algorithm == "ga-maddpg"]
     if tr.empty:
         raise MissingData("main-comparison: no GA-MADDPG trajectories")
@@ -347,7 +349,7 @@ def _paths(episode: pd.DataFrame, entity: str) -> np.ndarray:
 # --- Fig. 11 ---------------------------------------------------------------------------------
 def fig11_mobile_vs_fixed(results: Results) -> Drawing:
     """Fig. 11: GA-MADDPG's communication return with the mobile versus the fixed BS."""
-    res = _need(results, "mobile-vs-fixed-bs")
+    res = need(results, "mobile-vs-fixed-bs")
     variants = [v for v in res.expected_variants if v in set(res.episodes.scenario)]
     cs = curves(res.episodes, "scenario", variants, "episode", "comm_return")
     if not cs:
@@ -356,7 +358,7 @@ def fig11_mobile_vs_fixed(results: Results) -> Drawing:
         fig = new_figure(figsize=(5.2, 3.2), layout="constrained")
         ax = fig.subplots()
         for k, c in enumerate(cs):
-            _band(ax, c, method_colour(c.label, k), method_label(c.label))
+            draw_band(ax, c, method_colour(c.label, k), method_label(c.label))
         ax.set_xlabel("episode")
         ax.set_ylabel(METRIC_LABELS["comm_return"])
         ax.set_title("GA-MADDPG: mobile versus fixed BS")
@@ -364,7 +366,7 @@ def fig11_mobile_vs_fixed(results: Results) -> Drawing:
         ax.legend()
     caption = (
         "Fig. 11 analogue: GA-MADDPG's communication return with the mobile BS and with the "
-        f"BS fixed at its start, at the {res.scale} scale. " + _band_text(cs, "episodes")
+        f"BS fixed at its start, at the {res.scale} scale. " + band_text(cs, "episodes")
     )
     return Drawing(fig, caption)
 
@@ -399,7 +401,7 @@ def extra_ga_hyperparameters(results: Results) -> Drawing:
     """GA-MADDPG's genes over training: per seed, the mean over each bin of gradient steps of
     the genes in force (geometric for the rates and tau). The genome rotates through the
     population within a generation (SPEC 8), so this is the population's centre."""
-    res = _need(results, "main-comparison")
+    res = need(results, "main-comparison")
     up = res.updates[(res.updates.algorithm == "ga-maddpg") & (res.updates.agent == 0)]
     if up.empty:
         raise MissingData("main-comparison: no GA-MADDPG gradient step")
@@ -444,7 +446,7 @@ class _Row:
     references: dict[str, float] = field(default_factory=dict)
 
 
-def _intervals_panel(ax: Axes, ivs: dict[str, Interval], names: Sequence[str]) -> None:
+def intervals_panel(ax: Axes, ivs: dict[str, Interval], names: Sequence[str]) -> None:
     for y, m in enumerate(names):
         i = ivs[m]
         ax.plot([i.low, i.high], [y, y], color=method_colour(m, y), lw=5, alpha=0.45)
@@ -504,7 +506,7 @@ def extra_final_performance(results: Results) -> Drawing:
         for k, row in enumerate(rows):
             left, right = axes[k]
             names = sorted(row.intervals, key=lambda m: row.intervals[m].estimate)
-            _intervals_panel(left, row.intervals, names)
+            intervals_panel(left, row.intervals, names)
             _reference_lines(left, row.references, vertical=True)
             if row.references:
                 left.legend(fontsize=6.5, loc="lower right")
@@ -512,7 +514,7 @@ def extra_final_performance(results: Results) -> Drawing:
             left.set_title(f"({panel_label(2 * k)}) {row.title}")
             rivals = [m for m in names if m in row.improvement]
             if rivals:
-                _intervals_panel(right, row.improvement, rivals)
+                intervals_panel(right, row.improvement, rivals)
                 right.axvline(0.5, color="0.4", ls="--", lw=0.8)
                 right.set_xlim(-0.02, 1.02)
             else:
@@ -552,7 +554,7 @@ def extra_validation_spread(results: Results) -> Drawing:
     evaluation team return G_ref over training steps, per panel of
     :data:`~ugvbench.report.validation.PANELS`, with the random policy and the end points that
     concern the panel's methods."""
-    res = _need(results, validation.EXPERIMENT)
+    res = need(results, validation.EXPERIMENT)
     ev = validation.converted_evals(res)
     have = res.methods()
     random = final_scores(ev[ev.algorithm == "random"], "team_return")["score"]
@@ -564,7 +566,7 @@ def extra_validation_spread(results: Results) -> Drawing:
             cs = curves(ev, "algorithm", [m for m in methods if m in have], "steps", "team_return")
             drawn += cs
             for j, c in enumerate(cs):
-                _band(ax, c, method_colour(c.label, j), method_label(c.label))
+                draw_band(ax, c, method_colour(c.label, j), method_label(c.label))
             if len(random):
                 ax.axhline(
                     float(iqm(random.to_numpy())),

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +38,14 @@ from ugvbench.report.bundle import (
 )
 from ugvbench.report.windows import WINDOWED
 
-__all__ = ["ExperimentResults", "Results", "check_results_root", "load_results", "trains"]
+__all__ = [
+    "ExperimentResults",
+    "Results",
+    "check_results_root",
+    "load_results",
+    "merged",
+    "trains",
+]
 
 
 def trains(method: str) -> bool:
@@ -166,6 +173,61 @@ class ExperimentResults:
     def budget(self) -> int:
         """Training episodes per run (the largest among the stored runs)."""
         return max((int(m["run_config"]["episodes"]) for m in self.manifests), default=0)
+
+    def select(
+        self, methods: Sequence[str] | None = None, variants: Sequence[str] | None = None
+    ) -> ExperimentResults:
+        """The runs of ``methods`` (all by default) in ``variants`` (all by default), as an
+        experiment that names only those: what a study of some of its methods compares."""
+        keep = [
+            m
+            for m in self.manifests
+            if (methods is None or m["algorithm"] in methods)
+            and (variants is None or m["scenario"] in variants)
+        ]
+        ids = {m["run_id"] for m in keep}
+        return replace(
+            self,
+            tables={t: df[df["run_id"].isin(ids)] for t, df in self.tables.items()},
+            manifests=keep,
+            expected_methods=[m for m in self.expected_methods if methods is None or m in methods],
+            expected_variants=[
+                v for v in self.expected_variants if variants is None or v in variants
+            ],
+            failed=[],
+            superseded=[],
+        )
+
+
+def merged(
+    name: str, parts: dict[str, ExperimentResults], absent: Sequence[str] = ()
+) -> ExperimentResults:
+    """Several experiments' runs as one experiment ``name`` whose variants are the keys of
+    ``parts`` (each part's runs relabelled to its key), for a claim or figure across them
+    (e.g. the number of UGVs over the paper's scenarios and ugv-scaling's); ``absent`` names
+    the variants expected but without runs. The parts must be of one scale and budget, which
+    the caller checks."""
+    tables: dict[str, list[pd.DataFrame]] = {t: [] for t in TABLES}
+    manifests: list[dict[str, Any]] = []
+    methods: list[str] = []
+    for label, res in parts.items():
+        for t in TABLES:
+            df = res.tables[t]
+            tables[t].append(df.assign(experiment=name, scenario=label))
+        manifests += [{**m, "experiment": name, "scenario": label} for m in res.manifests]
+        methods += [m for m in res.expected_methods if m not in methods]
+    scales = {res.scale for res in parts.values()}
+    return ExperimentResults(
+        name=name,
+        scale=scales.pop() if len(scales) == 1 else None,
+        tables={
+            t: pd.concat(dfs, ignore_index=True) if dfs else pd.DataFrame(columns=TABLES[t])
+            for t, dfs in tables.items()
+        },
+        manifests=manifests,
+        expected_methods=methods,
+        expected_variants=[*parts, *absent],
+    )
 
 
 @dataclass
