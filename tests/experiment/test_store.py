@@ -175,7 +175,7 @@ def test_the_manifest_must_agree_with_its_folder_file_and_tables(tiny_spec, tmp_
     relabelled = {**good, "algorithm": "masac", "run_config": {**good["run_config"]}}
     relabelled["run_config"]["algorithm"] = "masac"
     path.write_text(json.dumps(forged(relabelled)))
-    with pytest.raises(StoreError, match=r"its algorithm column holds \['maddpg'\]"):
+    with pytest.raises(StoreError, match=r"its algorithm column holds 'maddpg'"):
         st.read("episodes", strict=True, verify=False)
 
 

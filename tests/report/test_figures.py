@@ -87,3 +87,15 @@ def test_comparison_figures_draw_every_method_in_the_spec_order(write_results):
     final = extra_final_performance(res)
     assert len(final.figure.axes) == 8  # three environments and the pooled row, two panels each
     assert "min-max normalised" in final.figure.axes[6].get_title()
+
+
+def test_the_final_performance_reference_lines_are_named_once_below_the_panels(write_results):
+    from ugvbench.report.figures import extra_final_performance
+
+    levels = {"ga-maddpg": 1.0, "maddpg": 0.0, "zero": -5.0, "scripted": 30.0}
+    root = write_results("main-comparison", levels, seeds=2)
+    write_results("generalisation-1", levels, seeds=2)
+    final = extra_final_performance(load_results(root, ["main-comparison", "generalisation-1"]))
+    assert all(ax.get_legend() is None for ax in final.figure.axes)  # none over the bars
+    texts = [t.get_text() for t in final.figure.legends[0].get_texts()]
+    assert texts == ["zero action (reference)", "scripted (reference)"]

@@ -48,7 +48,7 @@ import re
 import socket
 import stat
 import subprocess
-from collections.abc import Collection, Iterator
+from collections.abc import Collection, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -636,14 +636,30 @@ def manifest_problem(m: dict[str, Any]) -> str:
     return ""
 
 
+def mislabelled(
+    df: pd.DataFrame, runs: Mapping[str, Mapping[str, Any]]
+) -> tuple[dict[str, Any], Mapping[str, Any] | None] | None:
+    """The first distinct :data:`LABELS` row of ``df`` that is not its run's manifest's (from
+    ``runs``, by run id), with that manifest (None if no run has its id); None if every row's
+    labels are its manifest's."""
+    if df.empty:
+        return None
+    for row in df[LABELS].drop_duplicates().itertuples(index=False):
+        values = dict(zip(LABELS, row, strict=True))
+        m = runs.get(values["run_id"])
+        if m is None or any(m[k] != values[k] for k in LABELS):
+            return values, m
+    return None
+
+
 def _check_labels(path: Path, df: pd.DataFrame, m: dict[str, Any]) -> None:
     """A table's label columns must hold its manifest's experiment, variant, method, seed and
     run id, and only those."""
-    for column in LABELS:  # the manifest's fields of the same names
-        values = set(df[column].unique()) if len(df) else set()
-        if values - {m[column]}:
-            raise StoreError(
-                f"{path}: its {column} column holds {sorted(map(str, values))}, its manifest "
-                f"{m['run_id']}.json says {m[column]!r}; the file or the manifest was changed or "
-                "moved from another run (delete both and rerun `ugvbench run`)"
-            )
+    bad = mislabelled(df, {m["run_id"]: m})
+    if bad is not None:
+        column = next(k for k in LABELS if bad[0][k] != m[k])
+        raise StoreError(
+            f"{path}: its {column} column holds {bad[0][column]!r}, its manifest "
+            f"{m['run_id']}.json says {m[column]!r}; the file or the manifest was changed or "
+            "moved from another run (delete both and rerun `ugvbench run`)"
+        )

@@ -45,12 +45,12 @@ from ugvbench.experiment.run_files import (
 from ugvbench.experiment.spec import SCALES, valid_name
 from ugvbench.experiment.store import (
     BUNDLE_FILE,
-    LABELS,
     TABLES,
     git_commit,
     is_bundle,
     manifest_digest,
     manifest_problem,
+    mislabelled,
     read_regular,
 )
 from ugvbench.report.windows import EPISODE_SPREADS, EPISODE_WINDOWS, ROWS, UPDATE_WINDOWS
@@ -272,14 +272,9 @@ def read_bundle_experiment(root: Path, name: str) -> BundleExperiment | None:
 
 def _check_labels(path: Path, df: pd.DataFrame, runs: Mapping[str, dict[str, Any]]) -> None:
     """Every row's labels are those of its run's manifest."""
-    if df.empty:
-        return
-    labels = df[LABELS].drop_duplicates()
-    for row in labels.itertuples(index=False):
-        m = runs.get(row.run_id)
-        values = dict(zip(LABELS, row, strict=True))
-        if m is None or any(m[k] != values[k] for k in LABELS):
-            raise StoreError(
-                f"{path}: rows labelled {values} are not those of a run of the bundle's "
-                "manifests; export the bundle again"
-            )
+    bad = mislabelled(df, runs)
+    if bad is not None:
+        raise StoreError(
+            f"{path}: rows labelled {bad[0]} are not those of a run of the bundle's "
+            "manifests; export the bundle again"
+        )

@@ -508,8 +508,6 @@ def extra_final_performance(results: Results) -> Drawing:
             names = sorted(row.intervals, key=lambda m: row.intervals[m].estimate)
             intervals_panel(left, row.intervals, names)
             _reference_lines(left, row.references, vertical=True)
-            if row.references:
-                left.legend(fontsize=6.5, loc="lower right")
             left.set_xlabel(f"{row.xlabel} (IQM, 95% CI)")
             left.set_title(f"({panel_label(2 * k)}) {row.title}")
             rivals = [m for m in names if m in row.improvement]
@@ -523,6 +521,12 @@ def extra_final_performance(results: Results) -> Drawing:
             right.set_title(f"({panel_label(2 * k + 1)}) probability of improvement")
             for ax in (left, right):
                 ax.grid(alpha=0.3, lw=0.5, axis="x")
+        handles: dict[str, object] = {}  # the reference lines, once (below the panels)
+        for ax in axes[:, 0]:
+            for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
+                handles.setdefault(label, h)
+        if handles:
+            fig.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=3)
     n = sorted({i.n for row in rows[: len(exps)] for i in row.intervals.values()})
     aggregate = (
         " The last row pools the environments: each environment's scores are min-max "
