@@ -262,3 +262,13 @@ def test_a_spec_env_key_with_regex_characters_is_named(tmp_path):
     res = CliRunner().invoke(app, ["plan", str(spec), "--scale", "smoke"])
     assert res.exit_code == 2 and "unknown field" in _said(res)
     assert isinstance(res.exception, SystemExit)
+
+
+def test_plan_says_when_it_prices_other_agent_counts_unscaled(tmp_path):
+    results = ["--results", str(tmp_path / "results")]
+    res = CliRunner().invoke(app, ["plan", "ugv-scaling", "--scale", "paper", *results])
+    assert res.exit_code == 0, res.output
+    said = _said(res)
+    assert "estimates not scaled: runs of 7, 9 agents are priced as if they had main's" in said
+    res = CliRunner().invoke(app, ["plan", "reward-sensitivity", "--scale", "paper", *results])
+    assert res.exit_code == 0 and "estimates not scaled" not in _said(res)

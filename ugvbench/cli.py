@@ -421,10 +421,12 @@ def plan(
     """The run matrix, what is already stored, and the estimated CPU and wall time."""
     from ugvbench.env.pz_batch import is_pettingzoo_scenario
     from ugvbench.experiment.cost import (
+        CALIBRATION_SCENARIO,
         SHIPPED,
         TimingsError,
         estimate_seconds,
         load_timings,
+        unpriced_agents,
         wall_seconds,
     )
     from ugvbench.experiment.spec import ignored_overrides
@@ -498,6 +500,15 @@ def plan(
             else ""
         )
         console.print(f"timings: {source}, {where}{shipped}", soft_wrap=True)
+    other_agents = sorted({a for r in runs if (a := unpriced_agents(r)) is not None})
+    if other_agents and without < len(runs):
+        console.print(
+            f"[yellow]estimates not scaled[/]: runs of {', '.join(map(str, other_agents))} "
+            f"agents are priced as if they had {CALIBRATION_SCENARIO}'s (where the timings are "
+            "measured): low for more agents (8 UGVs took 3-4x main's update time at the small "
+            "scale), high for fewer",
+            soft_wrap=True,
+        )
     for key, lacking in ignored_overrides(spec, scale).items():
         console.print(
             f"[yellow]override not applied[/]: algo_overrides.{key} is no setting of "

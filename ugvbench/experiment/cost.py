@@ -38,6 +38,7 @@ from ugvbench.experiment.runner import batch_schedule
 from ugvbench.experiment.spec import PlannedRun
 
 __all__ = [
+    "CALIBRATION_SCENARIO",
     "COMPONENTS",
     "FORMAT",
     "SHIPPED",
@@ -51,11 +52,14 @@ __all__ = [
     "minibatch",
     "save_timing",
     "timings_path",
+    "unpriced_agents",
     "wall_seconds",
 ]
 
 #: The timings shipped with ugvbench, measured by its maintainers (used until the user's own).
 SHIPPED = Path(__file__).with_name("timings.json")
+#: The scenario ``bench train`` times every method on: the timings are per step of its agents.
+CALIBRATION_SCENARIO = "main"
 #: The calibration file's format; files of another are refused with the command that remakes
 #: them.
 FORMAT = 2
@@ -220,6 +224,17 @@ def estimate(run: PlannedRun, timings: dict[str, Any]) -> Estimate | None:
     evals = rounds * t * _cost(m["eval"], c.eval_episodes) if c.eval_episodes else 0.0
     est["eval"] = evals
     return est
+
+
+def unpriced_agents(run: PlannedRun) -> int | None:
+    """The run's number of agents where it differs from :data:`CALIBRATION_SCENARIO`'s (its
+    estimate is then priced at the calibration's agent count, not scaled: low for more agents,
+    high for fewer); None where it is the same, or for a PettingZoo scenario."""
+    c = run.config
+    if is_pettingzoo_scenario(c.scenario):
+        return None
+    agents = scenario_config(c.scenario, **c.env_overrides).n_vehicles
+    return None if agents == scenario_config(CALIBRATION_SCENARIO).n_vehicles else agents
 
 
 def estimate_seconds(run: PlannedRun, timings: dict[str, Any] | None = None) -> float | None:
