@@ -259,3 +259,18 @@ def test_a_fifo_in_the_store_is_refused_without_blocking(tiny_spec, tmp_path):
     assert st.check(runs[0].run_id).status == "partial"
     with pytest.raises(StoreError, match="not a regular file"):
         st.read("episodes", strict=True)
+
+
+def test_mislabelled_finds_missing_and_foreign_labels():
+    import pandas as pd
+
+    from ugvbench.experiment.store import mislabelled
+
+    m = {"experiment": "e", "scenario": "v", "algorithm": "maddpg", "seed": 0, "run_id": "r"}
+    good = pd.DataFrame([m, m]).astype({"algorithm": "string"})
+    assert mislabelled(good, {"r": m}) is None
+    gap = good.copy()
+    gap.loc[1, "algorithm"] = pd.NA  # a missing label is a mismatch, never a TypeError
+    assert mislabelled(gap, {"r": m}) == ({**m, "algorithm": pd.NA}, m)
+    other = good.assign(run_id="s")
+    assert mislabelled(other, {"r": m}) == ({**m, "run_id": "s"}, None)

@@ -149,17 +149,21 @@ def write_synthetic(
     n_updates: int = UPDATES,
     variant_levels: Levels | None = None,
     cell_levels: dict[str, Levels] | None = None,
+    variants: list[str] | None = None,
 ) -> Path:
     """A synthetic store of the experiment's variants under ``root``: each method's final
     return near ``levels[m]``, reached with time constant ``taus[m]`` (default 15 episodes);
     ``budget`` is the episodes recorded in the manifest and in the tables (at least the
     fixture's 100; ``n_updates`` gradient steps), ``tag`` makes other run ids;
     ``variant_levels`` adds a level per variant, ``cell_levels[variant][method]`` one per
-    method in a variant. Each run's manifest records a wall time of one minute per UGV."""
+    method in a variant; ``variants`` writes only those. Each run's manifest records a wall
+    time of one minute per UGV."""
     spec = load_spec(experiment)
     store = ExperimentStore(root, experiment)
     store.check_schema(create=True)
     for variant in spec.variants:
+        if variants is not None and variant.name not in variants:
+            continue
         env = env_config(variant.scenario, variant.env)
         for algorithm, level in levels.items():
             tau = (taus or {}).get(algorithm, 15.0)

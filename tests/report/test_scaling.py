@@ -11,8 +11,8 @@ NAMES = ["generalisation-2", "main-comparison", "generalisation-1", "ugv-scaling
 
 
 def _write_all(write_results, **kw):
-    for name in NAMES[:3]:
-        write_results(name, {**PAIR, "masac": 5.0, "zero": -5.0}, seeds=3)
+    for name in NAMES[:3]:  # five seeds, of which the study takes its three
+        write_results(name, {**PAIR, "masac": 5.0, "zero": -5.0}, seeds=5)
     return write_results("ugv-scaling", PAIR, seeds=3, **kw)
 
 
@@ -27,6 +27,7 @@ def test_the_paper_scenarios_and_the_study_give_five_sizes(write_results):
         "8 UGVs (ugvs-8)": 8,
     }
     assert set(res.evals.algorithm) == set(PAIR)  # the study's methods only
+    assert set(res.seeds().values()) == {3}  # and its seeds
     claim = next(c for c in check_beyond(results) if c.number == 11)
     assert str(claim.verdict) == "supported", claim
     assert len(claim.parts) == 5 and claim.parts[0].what.startswith("2 UGVs")
@@ -48,7 +49,23 @@ def test_a_size_where_ga_maddpg_is_not_above_is_not_supported(write_results):
 
 def test_missing_scenarios_make_the_claim_inconclusive_and_are_named(write_results):
     root = write_results("ugv-scaling", PAIR, seeds=3)
+    write_results("generalisation-1", {"masac": 5.0}, seeds=3)  # neither of the two methods
+    write_results("main-comparison", PAIR, seeds=3, budget=200)
     claim = next(c for c in check_beyond(load_results(root, NAMES)) if c.number == 11)
     assert str(claim.verdict) == "inconclusive"
-    assert "generalisation-2 (not stored at the small scale, 100 episodes)" in claim.reason
+    assert "generalisation-2 (no complete run)" in claim.reason
+    assert "generalisation-1 (no run of ga-maddpg, maddpg)" in claim.reason
+    assert (
+        "main-comparison (stored at the small scale with 200 episodes, the study at the small "
+        "with 100)"
+    ) in claim.reason
     assert "the estimates alone would say supported" in claim.reason
+
+
+def test_results_that_cannot_be_merged_make_the_claim_inconclusive(write_results, monkeypatch):
+    from ugvbench.report import scaling
+
+    root = _write_all(write_results)
+    monkeypatch.setattr(scaling, "_n_ugvs", lambda res: (_ for _ in ()).throw(ValueError("mix")))
+    claim = next(c for c in check_beyond(load_results(root, NAMES)) if c.number == 11)
+    assert str(claim.verdict) == "inconclusive" and claim.reason == "check failed: mix"

@@ -1,8 +1,9 @@
 """reward-sensitivity: claims 1-3 in every reward setting, the flips, the figure."""
 
-from ugvbench.report.build import make_report
+from ugvbench.report.build import make_report, readme_block
 from ugvbench.report.results import load_results
 from ugvbench.report.sensitivity import (
+    baseline_gap,
     best_other,
     extra_reward_sensitivity,
     robustness,
@@ -14,16 +15,18 @@ from .conftest import ALL_TEN, write_synthetic
 #: The study's four: GA-MADDPG far above the others, MADDPG and R-MADDPG above MASAC.
 FOUR = {m: ALL_TEN[m] for m in ("ga-maddpg", "maddpg", "r-maddpg", "masac")}
 NAMES = ["main-comparison", "reward-sensitivity"]
+LABELS = ["both weights 1", "w_comm 0.5", "w_comm 2", "w_dist 0.5", "w_dist 2"]
 
 
-def test_every_setting_is_checked_and_kept_verdicts_say_so(write_results):
-    write_results("main-comparison", ALL_TEN, seeds=3)
+def test_every_setting_is_checked_with_the_study_s_methods_and_seeds(write_results):
+    write_results("main-comparison", ALL_TEN, seeds=5)
     root = write_results("reward-sensitivity", FOUR, seeds=3)
     results = load_results(root, NAMES)
     found = settings(results)
-    # main-comparison gives the setting of both weights at 1, its runs of the study's four only
-    assert list(found) == ["both weights 1", "w_comm 0.5", "w_comm 2", "w_dist 0.5", "w_dist 2"]
+    # main-comparison gives the setting of both weights at 1: the study's four, seeds 0-2
+    assert list(found) == LABELS
     assert set(found["both weights 1"].evals.algorithm) == set(FOUR)
+    assert {n for r in found.values() for n in r.seeds().values()} == {3}
     one, _, three = robustness(results)
     assert one.summary() == "kept: supported in every setting", one
     assert not one.flips
@@ -31,41 +34,61 @@ def test_every_setting_is_checked_and_kept_verdicts_say_so(write_results):
     parts = three.verdicts["w_dist 2"].parts
     assert [p.what for p in parts] == ["MADDPG above MASAC", "R-MADDPG above MASAC"]
     assert all(str(p.verdict) == "supported" for p in parts)
-    # MATD3 (0) is main-comparison's best other learner, above MASAC (-13): the study is told
+    # MATD3 (0) is main-comparison's best other learner, above MASAC (-13): the study is told,
+    # and what naming it would cost claim 3
     sentence = best_other(results)
-    assert (
-        "MASAC, is not the best" in sentence and "MATD3" in sentence and "should name" in sentence
-    )
+    assert "MASAC, is not the best" in sentence and "should name it" in sentence
+    assert "claim 3 would then have none of its losers" in sentence
 
 
-def test_a_verdict_that_flips_is_said_in_the_summary(write_results, tmp_path):
-    write_results("main-comparison", ALL_TEN, seeds=3)
-    # with the communication weight doubled GA-MADDPG ends far below the other three
-    cells = {"comm-double": {"ga-maddpg": -80.0}}
+def test_a_verdict_that_flips_is_said_in_the_summary_and_the_readme(write_results, tmp_path):
+    best = {**ALL_TEN, "matd3": -20.0, "rmatd3": -20.0, "masac": -5.0}  # MASAC the best other
+    write_results("main-comparison", best, seeds=3)
+    # with the communication weight doubled GA-MADDPG ends far below the other three; with the
+    # distance weight halved level with MADDPG
+    cells = {"comm-double": {"ga-maddpg": -80.0}, "dist-half": {"ga-maddpg": -10.0}}
     root = write_results("reward-sensitivity", FOUR, seeds=3, cell_levels=cells)
     results = load_results(root, NAMES)
+    assert best_other(results).startswith("The study's fourth method, MASAC, is the best")
     one = robustness(results)[0]
     assert one.flips
     assert str(one.verdicts["w_comm 2"].verdict) == "not supported"
-    assert one.summary().startswith("flips: supported at both weights 1, w_comm 0.5")
-    assert one.summary().endswith("not supported at w_comm 2")
+    assert str(one.verdicts["w_dist 0.5"].verdict) == "inconclusive"
+    assert one.summary() == (
+        "flips: supported at both weights 1, w_comm 0.5, w_dist 2; not supported at w_comm 2; "
+        "inconclusive at w_dist 0.5"
+    )
     drawing = extra_reward_sensitivity(results)
     left = drawing.figure.axes[0]
     ga = next(line for line in left.get_lines() if line.get_label() == "GA-MADDPG")
-    assert list(ga.get_ydata()) == [1, 1, 4, 1, 1]  # its rank per setting
+    ranks = list(ga.get_ydata())  # per setting; level with MADDPG at w_dist 0.5
+    assert ranks[:3] == [1, 1, 4] and ranks[4] == 1
     made = make_report(root, tmp_path / "report", NAMES, formats=("png",), jobs=1)
     assert "Claim 1's verdict flips with the reward weights" in made.summary()
     text = (tmp_path / "report" / "report.md").read_text()
     assert "Claim 1's verdict flips" in text and "| claim | both weights 1 | w_comm 0.5 |" in text
+    assert "Claim 1's verdict flips" in readme_block(made, "results", "fig06.png")
 
 
-def test_main_comparison_of_another_budget_gives_no_setting(write_results, tmp_path):
+def test_missing_settings_are_columns_and_one_seed_keeps_nothing(write_results, tmp_path):
     write_results("main-comparison", ALL_TEN, seeds=3)
-    root = write_results("reward-sensitivity", FOUR, seeds=3, budget=200)
+    root = write_results("reward-sensitivity", FOUR, seeds=3, budget=200, variants=["dist-half"])
     results = load_results(root, NAMES)
-    assert "both weights 1" not in settings(results)
-    assert len(settings(results)) == 4
+    assert list(settings(results)) == ["w_dist 0.5"]  # main-comparison: another budget
+    assert "stored at the small scale with 100 episodes, the study at the small with 200" in (
+        baseline_gap(results)
+    )
+    one = robustness(results)[0]
+    assert list(one.verdicts) == LABELS and one.verdicts["w_comm 2"] is None
+    assert one.summary() == (
+        "kept: supported in the 1 of 5 settings stored; missing: both weights 1, w_comm 0.5, "
+        "w_comm 2, w_dist 2"
+    )
+    made = make_report(root, tmp_path / "report", NAMES, formats=("png",), jobs=1)
+    table = (tmp_path / "report" / "report.md").read_text().split("under other reward")[1]
+    assert "| 1 | missing | missing | missing | supported | missing |" in table
     one_seed = write_synthetic(tmp_path / "one", "reward-sensitivity", FOUR, seeds=1)
     one = robustness(load_results(one_seed, ["reward-sensitivity"]))[0]
-    assert {str(r.verdict) for r in one.verdicts.values()} == {"inconclusive"}
-    assert all("too few seeds: 1" in r.reason for r in one.verdicts.values())
+    assert {str(r.verdict) for r in one.verdicts.values() if r} == {"inconclusive"}
+    assert one.summary().startswith("inconclusive in the 4 of 5 settings stored")
+    assert made.sensitivity  # the report keeps the rows it printed

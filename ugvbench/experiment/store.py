@@ -646,8 +646,8 @@ def mislabelled(
         return None
     for row in df[LABELS].drop_duplicates().itertuples(index=False):
         values = dict(zip(LABELS, row, strict=True))
-        m = runs.get(values["run_id"])
-        if m is None or any(m[k] != values[k] for k in LABELS):
+        m = runs.get(str(values["run_id"]))
+        if m is None or any(pd.isna(values[k]) or m[k] != values[k] for k in LABELS):
             return values, m
     return None
 
@@ -657,7 +657,7 @@ def _check_labels(path: Path, df: pd.DataFrame, m: dict[str, Any]) -> None:
     run id, and only those."""
     bad = mislabelled(df, {m["run_id"]: m})
     if bad is not None:
-        column = next(k for k in LABELS if bad[0][k] != m[k])
+        column = next(k for k in LABELS if pd.isna(bad[0][k]) or bad[0][k] != m[k])
         raise StoreError(
             f"{path}: its {column} column holds {bad[0][column]!r}, its manifest "
             f"{m['run_id']}.json says {m[column]!r}; the file or the manifest was changed or "

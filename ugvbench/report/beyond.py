@@ -150,9 +150,8 @@ BEYOND_CLAIMS: list[Claim] = [
         "MADDPG",
         lambda res: _variant_above(res, "frozen-genome"),
     ),
+    SCALING_CLAIM,
 ]
-
-BEYOND_CLAIMS.append(SCALING_CLAIM)
 
 BEYOND_FIGURES = [
     FigureEntry("extra-ga-ablation", "GA-MADDPG's fitness ablation", extra_ga_ablation),

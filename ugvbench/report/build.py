@@ -34,6 +34,7 @@ from ugvbench.report.scores import final_scores, intervals
 from ugvbench.report.sensitivity import (
     SENSITIVITY,
     Robustness,
+    baseline_gap,
     best_other,
     flip_sentences,
     robustness,
@@ -228,27 +229,37 @@ def _sensitivity_blocks(
     results: Results, rows: list[Robustness]
 ) -> list[Heading | Paragraph | Table]:
     """Claims 1-3 in every reward setting of reward-sensitivity, and whether each is kept."""
-    blocks: list[Heading | Paragraph | Table] = [
-        Heading("Claims 1-3 under other reward weights", 3)
+    head = Heading("Claims 1-3 under other reward weights", 3)
+    if not rows:
+        return [head, Paragraph(f"{SENSITIVITY}: no complete run stored.")]
+    labels = list(rows[0].verdicts)
+    notes = [
+        f"{SENSITIVITY}: claims 1-3 checked by the same rule on the study's methods and seeds in "
+        "each setting (one reward weight halved or doubled; both at 1 is main-comparison's runs "
+        "of the same methods and first seeds, where stored at the same scale and budget). A "
+        "verdict flips when it is supported in one setting and not supported in another."
     ]
-    labels = list(rows[0].verdicts) if rows else []
-    if not labels:
-        return [*blocks, Paragraph(f"{SENSITIVITY}: no complete run stored.")]
+    gap = baseline_gap(results)
+    if gap:
+        notes.append(f"No setting of both weights at 1: {gap}.")
     fourth = best_other(results)
-    blocks.append(
-        Paragraph(
-            f"{SENSITIVITY}: claims 1-3 checked by the same rule on the study's methods in each "
-            "setting (one reward weight halved or doubled; both at 1 is main-comparison's runs "
-            "of the same methods where stored at the same scale and budget). A verdict flips "
-            "when it is supported in one setting and not supported in another."
-            + (f" {fourth}" if fourth else "")
-        )
-    )
+    if fourth:
+        notes.append(fourth)
     table = Table(
         ["claim", *labels, "in every setting"],
-        [[str(r.number), *(str(r.verdicts[k].verdict) for k in labels), r.summary()] for r in rows],
+        [
+            [
+                str(r.number),
+                *(
+                    str(v.verdict) if (v := r.verdicts[k]) is not None else "missing"
+                    for k in labels
+                ),
+                r.summary(),
+            ]
+            for r in rows
+        ],
     )
-    return [*blocks, table]
+    return [head, Paragraph(" ".join(notes)), table]
 
 
 def _ci(i: Interval) -> str:

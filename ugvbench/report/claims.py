@@ -432,7 +432,17 @@ CLAIMS: list[Claim] = [
 
 def check_claim(claim: Claim, results: Results) -> ClaimResult:
     """One claim against the results, with the verdict rule applied."""
-    res = claim.gather(results) if claim.gather else results.get(claim.experiment)
+    try:
+        res = claim.gather(results) if claim.gather else results.get(claim.experiment)
+    except ValueError as err:  # e.g. runs that cannot be merged
+        return ClaimResult(
+            claim.number,
+            claim.experiment,
+            claim.paper,
+            "could not be computed",
+            Verdict.INCONCLUSIVE,
+            f"check failed: {err}",
+        )
     return judge(claim, res)
 
 

@@ -175,15 +175,20 @@ class ExperimentResults:
         return max((int(m["run_config"]["episodes"]) for m in self.manifests), default=0)
 
     def select(
-        self, methods: Sequence[str] | None = None, variants: Sequence[str] | None = None
+        self,
+        methods: Sequence[str] | None = None,
+        variants: Sequence[str] | None = None,
+        seeds: int | None = None,
     ) -> ExperimentResults:
-        """The runs of ``methods`` (all by default) in ``variants`` (all by default), as an
-        experiment that names only those: what a study of some of its methods compares."""
+        """The runs of ``methods`` (all by default) in ``variants`` (all by default) of seeds
+        below ``seeds`` (all by default), as an experiment that names only those: what a study
+        of some of its methods, with as many seeds as its own runs, compares."""
         keep = [
             m
             for m in self.manifests
             if (methods is None or m["algorithm"] in methods)
             and (variants is None or m["scenario"] in variants)
+            and (seeds is None or int(m["seed"]) < seeds)
         ]
         ids = {m["run_id"] for m in keep}
         return replace(
@@ -196,7 +201,13 @@ class ExperimentResults:
             ],
             failed=[],
             superseded=[],
+            expected_seeds=seeds if seeds is not None else self.expected_seeds,
         )
+
+    def seed_count(self) -> int:
+        """The most seeds stored of any (variant, method): what a study borrowing another
+        experiment's runs takes of them (its first seeds)."""
+        return max(self.seeds().values(), default=0)
 
 
 def merged(
@@ -213,7 +224,10 @@ def merged(
     for label, res in parts.items():
         for t in TABLES:
             df = res.tables[t]
-            tables[t].append(df.assign(experiment=name, scenario=label))
+            if df.empty:  # an empty frame's object columns would untype the others
+                continue
+            labels = {"experiment": name, "scenario": label}
+            tables[t].append(df.assign(**labels).astype({k: df[k].dtype for k in labels}))
         manifests += [{**m, "experiment": name, "scenario": label} for m in res.manifests]
         methods += [m for m in res.expected_methods if m not in methods]
     scales = {res.scale for res in parts.values()}
@@ -221,7 +235,7 @@ def merged(
         name=name,
         scale=scales.pop() if len(scales) == 1 else None,
         tables={
-            t: pd.concat(dfs, ignore_index=True) if dfs else pd.DataFrame(columns=TABLES[t])
+            t: pd.concat(dfs, ignore_index=True) if dfs else _empty()[t]
             for t, dfs in tables.items()
         },
         manifests=manifests,

@@ -4,8 +4,9 @@ The paper says its approach avoids local optima "while increasing the number of 
 trains 2, 3 and 4 UGVs only (generalisation-2, main, generalisation-1: targets = UGVs, obstacles
 = 2 x UGVs - 1). ``experiments/ugv-scaling.toml`` adds 6 and 8 UGVs by the same rule for
 GA-MADDPG and MADDPG; :func:`scaling_results` reads 2-4 UGVs from the paper's three
-experiments (their runs of the two methods, where stored at the study's scale and budget) and
-merges them with the study's as one experiment whose variants are the numbers of UGVs.
+experiments (their runs of the two methods and of the study's seeds, where stored at the
+study's scale and budget) and merges them with the study's as one experiment whose variants are
+the numbers of UGVs; a source or variant that gives no point is named as missing.
 
 :data:`SCALING_CLAIM` (claim 11) is "GA-MADDPG ends above MADDPG at every number of UGVs", by
 the report's rule; :func:`extra_ugv_scaling` draws the final return per UGV and the wall time
@@ -48,18 +49,24 @@ def scaling_results(results: Results) -> ExperimentResults | None:
         return None
     parts: list[tuple[int, str, ExperimentResults]] = []
     absent = []
+    seeds = res.seed_count()  # the paper's scenarios have more: as many as the study's
     for name in SOURCES:
         src = results.get(name)
-        if src is None or src.scale != res.scale or src.budget() != res.budget():
-            absent.append(f"{name} (not stored at the {res.scale} scale, {res.budget()} episodes)")
-            continue
-        chosen = src.select(methods=res.expected_methods)
-        if chosen.available:
+        if src is None:
+            absent.append(f"{name} (no complete run)")
+        elif src.scale != res.scale or src.budget() != res.budget():
+            absent.append(
+                f"{name} (stored at the {src.scale} scale with {src.budget()} episodes, the "
+                f"study at the {res.scale} with {res.budget()})"
+            )
+        elif (chosen := src.select(methods=res.expected_methods, seeds=seeds)).available:
             parts.append((_n_ugvs(chosen), name, chosen))
+        else:
+            absent.append(f"{name} (no run of {', '.join(res.expected_methods)})")
     stored = {m["scenario"] for m in res.manifests}
     for v in res.expected_variants:
         if v in stored:
-            chosen = res.select(variants=[v])
+            chosen = res.select(variants=[v], seeds=seeds)
             parts.append((_n_ugvs(chosen), v, chosen))
         else:
             absent.append(f"variant {v}")

@@ -18,8 +18,17 @@ draws the final-return rank of each method per setting and the returns behind th
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
-from ugvbench.report.claims import CLAIMS, ClaimResult, Verdict, fmt_interval, judge
+from ugvbench.experiment.spec import SpecError, load_spec
+from ugvbench.report.claims import (
+    CLAIM3_LOSERS,
+    CLAIMS,
+    ClaimResult,
+    Verdict,
+    fmt_interval,
+    judge,
+)
 from ugvbench.report.figures import Drawing, MissingData, need
 from ugvbench.report.results import ExperimentResults, Results
 from ugvbench.report.scores import final_scores, intervals
@@ -29,7 +38,9 @@ __all__ = [
     "BASELINE",
     "SENSITIVITY",
     "Robustness",
+    "baseline_gap",
     "best_other",
+    "expected_settings",
     "extra_reward_sensitivity",
     "flip_sentences",
     "robustness",
@@ -46,11 +57,9 @@ TESTED = (1, 2, 3)
 LEADERS = ("ga-maddpg", "maddpg", "r-maddpg")
 
 
-def weights_label(res: ExperimentResults) -> str:
-    """The reward weights the runs were trained with (from their manifests) that differ from
-    SPEC 5's 1, e.g. ``w_comm 0.5``; ``both weights 1`` when none does (distinct values joined
-    with ``/`` where runs differ)."""
-    envs = [m["resolved"]["env"] for m in res.manifests]
+def _weights(envs: list[dict[str, Any]]) -> str:
+    """The reward weights of environment configs that differ from SPEC 5's 1, e.g.
+    ``w_comm 0.5``; ``both weights 1`` when none does (distinct values joined with ``/``)."""
     parts = []
     for key in ("w_comm", "w_dist"):
         values = sorted({float(e.get(key, 1.0)) for e in envs}) or [1.0]
@@ -59,85 +68,155 @@ def weights_label(res: ExperimentResults) -> str:
     return ", ".join(parts) or "both weights 1"
 
 
+def weights_label(res: ExperimentResults) -> str:
+    """The reward weights the runs were trained with (from their manifests): :func:`_weights`."""
+    return _weights([m["resolved"]["env"] for m in res.manifests])
+
+
+def expected_settings(res: ExperimentResults) -> dict[str, str]:
+    """Every setting the study names, label -> where its runs come from (main-comparison for
+    both weights at 1, else the variant), labelled from the spec's overrides (the variant's
+    name where the spec cannot be read)."""
+    try:
+        envs = {v.name: v.env for v in load_spec(SENSITIVITY).variants}
+    except SpecError:
+        envs = {}
+    out = {_weights([{}]): BASELINE}
+    for v in res.expected_variants:
+        label = _weights([envs[v]]) if v in envs else v
+        out[label if label not in out else f"{label} ({v})"] = v
+    return out
+
+
+def baseline_gap(results: Results) -> str | None:
+    """Why main-comparison gives no setting of both weights at 1 (None when it does)."""
+    res, main = results.get(SENSITIVITY), results.get(BASELINE)
+    if res is None:
+        return None
+    if main is None:
+        return f"{BASELINE} has no complete run"
+    if main.scale != res.scale or main.budget() != res.budget():
+        return (
+            f"{BASELINE} is stored at the {main.scale} scale with {main.budget()} episodes, the "
+            f"study at the {res.scale} with {res.budget()}"
+        )
+    if not main.select(methods=res.expected_methods).available:
+        return f"{BASELINE} has no run of the study's methods"
+    return None
+
+
 def settings(results: Results) -> dict[str, ExperimentResults]:
-    """Each setting's runs of the study's methods as an experiment, by its weights
-    (:func:`weights_label`): main-comparison's (both weights at 1) when it is stored at the
-    study's scale and budget, then the study's variants in its spec's order (those with a
-    complete run)."""
+    """Each stored setting's runs of the study's methods and seeds, as an experiment, by the
+    label of :func:`expected_settings`: main-comparison's (both weights at 1; its first seeds,
+    as many as the study's) unless :func:`baseline_gap`, then the study's variants with a
+    complete run, in its spec's order."""
     res = results.get(SENSITIVITY)
     if res is None:
         return {}
     out: dict[str, ExperimentResults] = {}
-    main = results.get(BASELINE)
-    if main is not None and main.scale == res.scale and main.budget() == res.budget():
-        base = main.select(methods=res.expected_methods)
-        if base.available:
-            out[weights_label(base)] = base
+    seeds = res.seed_count()
     stored = {m["scenario"] for m in res.manifests}
-    for v in res.expected_variants:
-        if v in stored:
-            part = res.select(variants=[v])
-            out[weights_label(part)] = part
+    for label, source in expected_settings(res).items():
+        if source == BASELINE:
+            if baseline_gap(results) is None:
+                main = results.get(BASELINE)
+                assert main is not None
+                out[label] = main.select(methods=res.expected_methods, seeds=seeds)
+        elif source in stored:
+            out[label] = res.select(variants=[source], seeds=seeds)
     return out
 
 
 def best_other(results: Results) -> str | None:
     """The sentence on the study's fourth method: whether it is main-comparison's best
-    learner outside :data:`LEADERS` at the study's scale (None without both experiments)."""
+    learner outside :data:`LEADERS` at the study's scale and budget, and what naming another
+    would cost claim 3 (None without both experiments)."""
     res, main = results.get(SENSITIVITY), results.get(BASELINE)
     if res is None or main is None:
         return None
-    fourth = [m for m in res.expected_methods if m not in LEADERS]
+    fourth = ", ".join(method_label(m) for m in res.expected_methods if m not in LEADERS)
     others = [m for m in main.learners() if m not in LEADERS]
-    if main.scale != res.scale or not others:
+    if main.scale != res.scale or main.budget() != res.budget():
         return (
-            f"The study's fourth method ({', '.join(map(method_label, fourth))}) is not checked "
-            f"against main-comparison: it is stored at the {main.scale} scale, the study at "
-            f"the {res.scale}."
+            f"The study's fourth method ({fourth}) is not checked against main-comparison: it "
+            f"is stored at the {main.scale} scale with {main.budget()} episodes, the study at "
+            f"the {res.scale} with {res.budget()}."
+        )
+    if not others:
+        return (
+            f"The study's fourth method ({fourth}) is not checked: main-comparison holds no "
+            "other learner yet."
         )
     ivs = intervals(final_scores(main.evals[main.evals.algorithm.isin(others)]))
     best = max(ivs, key=lambda m: ivs[m].estimate)
-    verdict = "is" if best in fourth else "is not"
-    return (
-        f"The study's fourth method, {', '.join(map(method_label, fourth))}, {verdict} the best "
-        f"of main-comparison's other learners at the {main.scale} scale: "
-        f"{method_label(best)} {fmt_interval(ivs[best])} (final evaluation return, IQM [95% "
-        f"interval]; of {len(others)} other learner{'s' * (len(others) != 1)} stored)"
-        + ("." if best in fourth else "; the study should name it (experiments/).")
+    chosen = best in res.expected_methods
+    text = (
+        f"The study's fourth method, {fourth}, {'is' if chosen else 'is not'} the best of "
+        f"main-comparison's other learners at the {main.scale} scale: {method_label(best)} "
+        f"{fmt_interval(ivs[best])} (final evaluation return, IQM [95% interval]; of "
+        f"{len(others)} other learner{'s' * (len(others) != 1)} stored)"
     )
+    if chosen:
+        return text + "."
+    cost = (
+        ""
+        if best in CLAIM3_LOSERS
+        else f" (claim 3 would then have none of its losers to test: {method_label(best)} is "
+        "not one of them)"
+    )
+    return text + f"; the study should name it in experiments/{SENSITIVITY}.toml{cost}."
 
 
 @dataclass(frozen=True)
 class Robustness:
-    """One claim's verdict in every setting, and what they say together."""
+    """One claim's verdict in every setting the study names (None: not stored), and what
+    they say together."""
 
     number: int
-    verdicts: dict[str, ClaimResult]
+    verdicts: dict[str, ClaimResult | None]
 
     @property
     def flips(self) -> bool:
         """Supported in one setting and not supported in another."""
-        seen = {r.verdict for r in self.verdicts.values()}
+        seen = {r.verdict for r in self.verdicts.values() if r is not None}
         return {Verdict.SUPPORTED, Verdict.NOT_SUPPORTED} <= seen
 
     def summary(self) -> str:
-        """``kept: V in every setting``, ``flips: ...`` or ``changes: ...``."""
+        """``kept: V in every setting`` (V supported or not supported), ``inconclusive in every
+        setting``, ``flips: ...`` or ``changes: ...``; ``N of M settings`` and what is
+        missing where some are not stored."""
         by_verdict: dict[str, list[str]] = {}
         for label, r in self.verdicts.items():
-            by_verdict.setdefault(str(r.verdict), []).append(label)
-        if not self.verdicts:
+            if r is not None:
+                by_verdict.setdefault(str(r.verdict), []).append(label)
+        missing = [k for k, r in self.verdicts.items() if r is None]
+        if not by_verdict:
             return "no setting stored"
+        stored = len(self.verdicts) - len(missing)
+        where = f"in the {stored} of {len(self.verdicts)} settings stored" if missing else ""
+        lacking = f"; missing: {', '.join(missing)}" if missing else ""
         if len(by_verdict) == 1:
-            return f"kept: {next(iter(by_verdict))} in every setting"
+            v = next(iter(by_verdict))
+            kept = "" if v == str(Verdict.INCONCLUSIVE) else "kept: "
+            return f"{kept}{v} {where or 'in every setting'}{lacking}"
         word = "flips" if self.flips else "changes"
-        return f"{word}: " + "; ".join(f"{v} at {', '.join(s)}" for v, s in by_verdict.items())
+        body = "; ".join(f"{v} at {', '.join(s)}" for v, s in by_verdict.items())
+        return f"{word}: {body}{lacking}"
 
 
 def robustness(results: Results) -> list[Robustness]:
-    """Claims 1-3 by the report's rule in every setting of :func:`settings`."""
+    """Claims 1-3 by the report's rule in every setting the study names (:func:`settings`;
+    None where a setting is not stored)."""
+    res = results.get(SENSITIVITY)
+    if res is None:
+        return []
     found = settings(results)
+    labels = list(expected_settings(res))
     claims = [c for c in CLAIMS if c.number in TESTED]
-    return [Robustness(c.number, {k: judge(c, r) for k, r in found.items()}) for c in claims]
+    return [
+        Robustness(c.number, {k: judge(c, found[k]) if k in found else None for k in labels})
+        for c in claims
+    ]
 
 
 def flip_sentences(rows: list[Robustness]) -> list[str]:
