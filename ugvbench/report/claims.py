@@ -435,15 +435,21 @@ def check_claim(claim: Claim, results: Results) -> ClaimResult:
     try:
         res = claim.gather(results) if claim.gather else results.get(claim.experiment)
     except ValueError as err:  # e.g. runs that cannot be merged
-        return ClaimResult(
-            claim.number,
-            claim.experiment,
-            claim.paper,
-            "could not be computed",
-            Verdict.INCONCLUSIVE,
-            f"check failed: {err}",
-        )
+        return _failed(claim, err)
     return judge(claim, res)
+
+
+def _failed(claim: Claim, err: ValueError) -> ClaimResult:
+    """An inconclusive claim whose check could not be computed, saying why."""
+    why = f"check failed: {err}"
+    return ClaimResult(
+        claim.number,
+        claim.experiment,
+        claim.paper,
+        "could not be computed",
+        Verdict.INCONCLUSIVE,
+        why,
+    )
 
 
 def judge(claim: Claim, res: ExperimentResults | None) -> ClaimResult:
@@ -460,14 +466,7 @@ def judge(claim: Claim, res: ExperimentResults | None) -> ClaimResult:
     try:
         parts, summary, missing, seeds = claim.check(res)
     except ValueError as err:  # e.g. non-finite scores of a diverged run
-        return ClaimResult(
-            claim.number,
-            claim.experiment,
-            claim.paper,
-            "could not be computed",
-            Verdict.INCONCLUSIVE,
-            f"check failed: {err}",
-        )
+        return _failed(claim, err)
     verdict = combine([p.verdict for p in parts])
     reasons = []
     if missing:
