@@ -375,3 +375,11 @@ def test_variant_settings_are_checked_naming_the_variant_and_line(tmp_path):
     twin = ablation.replace('algo = { fitness = "return" }', "")
     with pytest.raises(SpecError, match="resolve to the same environment and settings"):
         load_spec(str(_write(tmp_path, twin)))
+
+
+def test_make_reproduce_small_runs_every_experiment():
+    from pathlib import Path
+
+    makefile = (Path(__file__).parents[2] / "Makefile").read_text()
+    line = next(x for x in makefile.splitlines() if x.startswith("EXPERIMENTS :="))
+    assert sorted(line.split(":=")[1].split()) == experiment_names()
