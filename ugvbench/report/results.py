@@ -204,6 +204,16 @@ class ExperimentResults:
             expected_seeds=seeds if seeds is not None else self.expected_seeds,
         )
 
+    def mismatch(self, study: ExperimentResults) -> str | None:
+        """Why this experiment's runs cannot stand in a ``study``'s comparison (another scale
+        or budget), or None when they can."""
+        if self.scale == study.scale and self.budget() == study.budget():
+            return None
+        return (
+            f"stored at the {self.scale} scale with {self.budget()} episodes, the study at the "
+            f"{study.scale} with {study.budget()}"
+        )
+
     def seed_count(self) -> int:
         """The most seeds stored of any (variant, method): what a study borrowing another
         experiment's runs takes of them (its first seeds)."""

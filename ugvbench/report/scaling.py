@@ -16,12 +16,12 @@ per run against the number of UGVs.
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 
 from ugvbench.report.claims import CheckResult, Claim, Part, Verdict, above, fmt_interval
 from ugvbench.report.figures import Drawing, MissingData, need
 from ugvbench.report.results import ExperimentResults, Results, merged
 from ugvbench.report.scores import final_scores, intervals
-from ugvbench.report.stats import bootstrap_ci, iqm
 from ugvbench.report.style import method_colour, method_label, new_figure, style_context
 
 __all__ = ["SCALING", "SCALING_CLAIM", "SOURCES", "extra_ugv_scaling", "scaling_results", "sizes"]
@@ -54,11 +54,8 @@ def scaling_results(results: Results) -> ExperimentResults | None:
         src = results.get(name)
         if src is None:
             absent.append(f"{name} (no complete run)")
-        elif src.scale != res.scale or src.budget() != res.budget():
-            absent.append(
-                f"{name} (stored at the {src.scale} scale with {src.budget()} episodes, the "
-                f"study at the {res.scale} with {res.budget()})"
-            )
+        elif why := src.mismatch(res):
+            absent.append(f"{name} ({why})")
         elif (chosen := src.select(methods=res.expected_methods, seeds=seeds)).available:
             parts.append((_n_ugvs(chosen), name, chosen))
         else:
@@ -76,22 +73,25 @@ def scaling_results(results: Results) -> ExperimentResults | None:
 
 def sizes(res: ExperimentResults) -> dict[str, int]:
     """Variant label -> number of UGVs, for the variants of a :func:`scaling_results`
-    experiment that have runs."""
-    present = {m["scenario"] for m in res.manifests}
-    return {v: _n_ugvs(res.select(variants=[v])) for v in res.expected_variants if v in present}
+    experiment that have runs (each checked to be one size there)."""
+    return {m["scenario"]: int(m["resolved"]["env"]["n_ugvs"]) for m in res.manifests}
 
 
 def _claim11(res: ExperimentResults) -> CheckResult:
     """GA-MADDPG's final evaluation return above MADDPG's at each number of UGVs."""
     scores = final_scores(res.evals)
     parts, seeds, missing = [], {}, []
+    present = set(sizes(res))
     for v in res.expected_variants:
+        if v not in present:  # a source or variant that gives no point, with why
+            missing.append(v)
+            continue
         ivs = intervals(scores[scores.scenario == v])
         for m in ("ga-maddpg", "maddpg"):
             if m in ivs:
                 seeds[f"{m} ({v})"] = ivs[m].n
             else:
-                missing.append(f"{m} at {v}" if "UGVs" in v else v)
+                missing.append(f"{m} at {v}")
         if "ga-maddpg" in ivs and "maddpg" in ivs:
             a, b = ivs["ga-maddpg"], ivs["maddpg"]
             verdict = above(a, b)
@@ -104,7 +104,7 @@ def _claim11(res: ExperimentResults) -> CheckResult:
             )
     held = sum(p.verdict is Verdict.SUPPORTED for p in parts)
     summary = f"GA-MADDPG above MADDPG with separated intervals at {held} of {len(parts)} sizes"
-    return parts, summary, list(dict.fromkeys(missing)), seeds
+    return parts, summary, missing, seeds
 
 
 #: Claim 11: the paper's statement about more agents, over 2-8 UGVs.
@@ -131,39 +131,38 @@ def extra_ugv_scaling(results: Results) -> Drawing:
     with style_context():
         fig = new_figure(figsize=(9.0, 3.2), layout="constrained")
         left, right = fig.subplots(1, 2)
+        runs = pd.DataFrame(
+            {
+                "algorithm": [r["algorithm"] for r in res.manifests],
+                "n": [n_of[r["scenario"]] for r in res.manifests],
+                "minutes": [float(r["timing"].get("total_s", np.nan)) / 60 for r in res.manifests],
+            }
+        )
         for k, m in enumerate(res.expected_methods):
             offset = 0.08 * (k - (len(res.expected_methods) - 1) / 2)
-            xs, est, low, high = [], [], [], []
-            for v, n in n_of.items():
-                s = scores[(scores.scenario == v) & (scores.algorithm == m)]["score"].to_numpy()
-                if s.size:
-                    i = bootstrap_ci(s, iqm)
-                    xs.append(n + offset)
-                    est.append(i.estimate)
-                    low.append(i.estimate - i.low)
-                    high.append(i.high - i.estimate)
-            colour = method_colour(m)
+            ivs = intervals(scores[scores.algorithm == m], by="scenario")
+            at = [v for v in n_of if v in ivs]
+            est = [ivs[v].estimate for v in at]
             left.errorbar(
-                xs,
+                [n_of[v] + offset for v in at],
                 est,
-                yerr=[low, high],
+                yerr=[
+                    [e - ivs[v].low for v, e in zip(at, est, strict=True)],
+                    [ivs[v].high - e for v, e in zip(at, est, strict=True)],
+                ],
                 fmt="o-",
-                color=colour,
+                color=method_colour(m),
                 capsize=3,
                 label=method_label(m),
                 lw=2.0 if m == "ga-maddpg" else 1.2,
             )
-            runs = [r for r in res.manifests if r["algorithm"] == m]
-            x = np.array([n_of[r["scenario"]] + offset for r in runs], dtype=float)
-            minutes = np.array([float(r["timing"].get("total_s", np.nan)) / 60 for r in runs])
-            right.plot(x, minutes, "o", color=colour, alpha=0.35, ms=4)
-            med = [
-                (n + offset, float(np.nanmedian(minutes[x == n + offset])))
-                for n in sorted(set(n_of.values()))
-                if np.any(x == n + offset)
-            ]
-            if med:
-                right.plot(*zip(*med, strict=True), "-", color=colour, label=method_label(m))
+            mine = runs[runs.algorithm == m]
+            right.plot(mine.n + offset, mine.minutes, "o", color=method_colour(m), alpha=0.35, ms=4)
+            med = mine.groupby("n")["minutes"].median()
+            if not med.empty:
+                right.plot(
+                    med.index + offset, med, "-", color=method_colour(m), label=method_label(m)
+                )
         ticks = sorted(set(n_of.values()))
         for ax in (left, right):
             ax.set_xticks(ticks)

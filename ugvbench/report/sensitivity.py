@@ -45,7 +45,6 @@ __all__ = [
     "flip_sentences",
     "robustness",
     "settings",
-    "weights_label",
 ]
 
 SENSITIVITY = "reward-sensitivity"
@@ -66,11 +65,6 @@ def _weights(envs: list[dict[str, Any]]) -> str:
         if values != [1.0]:
             parts.append(f"{key} {'/'.join(f'{v:g}' for v in values)}")
     return ", ".join(parts) or "both weights 1"
-
-
-def weights_label(res: ExperimentResults) -> str:
-    """The reward weights the runs were trained with (from their manifests): :func:`_weights`."""
-    return _weights([m["resolved"]["env"] for m in res.manifests])
 
 
 def expected_settings(res: ExperimentResults) -> dict[str, str]:
@@ -95,11 +89,8 @@ def baseline_gap(results: Results) -> str | None:
         return None
     if main is None:
         return f"{BASELINE} has no complete run"
-    if main.scale != res.scale or main.budget() != res.budget():
-        return (
-            f"{BASELINE} is stored at the {main.scale} scale with {main.budget()} episodes, the "
-            f"study at the {res.scale} with {res.budget()}"
-        )
+    if why := main.mismatch(res):
+        return f"{BASELINE} is {why}"
     if not main.select(methods=res.expected_methods).available:
         return f"{BASELINE} has no run of the study's methods"
     return None
@@ -116,12 +107,10 @@ def settings(results: Results) -> dict[str, ExperimentResults]:
     out: dict[str, ExperimentResults] = {}
     seeds = res.seed_count()
     stored = {m["scenario"] for m in res.manifests}
+    main = results.get(BASELINE)
     for label, source in expected_settings(res).items():
-        if source == BASELINE:
-            if baseline_gap(results) is None:
-                main = results.get(BASELINE)
-                assert main is not None
-                out[label] = main.select(methods=res.expected_methods, seeds=seeds)
+        if source == BASELINE and main is not None and baseline_gap(results) is None:
+            out[label] = main.select(methods=res.expected_methods, seeds=seeds)
         elif source in stored:
             out[label] = res.select(variants=[source], seeds=seeds)
     return out
@@ -136,11 +125,10 @@ def best_other(results: Results) -> str | None:
         return None
     fourth = ", ".join(method_label(m) for m in res.expected_methods if m not in LEADERS)
     others = [m for m in main.learners() if m not in LEADERS]
-    if main.scale != res.scale or main.budget() != res.budget():
+    if why := main.mismatch(res):
         return (
             f"The study's fourth method ({fourth}) is not checked against main-comparison: it "
-            f"is stored at the {main.scale} scale with {main.budget()} episodes, the study at "
-            f"the {res.scale} with {res.budget()}."
+            f"is {why}."
         )
     if not others:
         return (
@@ -244,14 +232,13 @@ def extra_reward_sensitivity(results: Results) -> Drawing:
             figsize=(9.0, max(3.4, 1.4 + 0.18 * len(labels) * len(methods))), layout="constrained"
         )
         left, right = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.0, 1.3]})
+        rank = {  # per setting, 1 the highest IQM
+            k: {a: r + 1 for r, a in enumerate(sorted(ivs, key=lambda a: -ivs[a].estimate))}
+            for k, ivs in per_setting.items()
+        }
         for m in methods:
-            xs, ranks = [], []
-            for x, k in enumerate(labels):
-                ivs = per_setting[k]
-                if m in ivs:
-                    order = sorted(ivs, key=lambda a: -ivs[a].estimate)
-                    xs.append(x)
-                    ranks.append(order.index(m) + 1)
+            xs = [x for x, k in enumerate(labels) if m in rank[k]]
+            ranks = [rank[labels[x]][m] for x in xs]
             bold = m == "ga-maddpg"
             left.plot(
                 xs,
