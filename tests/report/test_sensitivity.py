@@ -91,4 +91,7 @@ def test_missing_settings_are_columns_and_one_seed_keeps_nothing(write_results, 
     one = robustness(load_results(one_seed, ["reward-sensitivity"]))[0]
     assert {str(r.verdict) for r in one.verdicts.values() if r} == {"inconclusive"}
     assert one.summary().startswith("inconclusive in the 4 of 5 settings stored")
-    assert made.sensitivity  # the report keeps the rows it printed
+    # the report keeps the rows it printed, claim by claim
+    kept = [(r.number, r.summary()) for r in made.sensitivity]
+    assert kept == [(r.number, r.summary()) for r in robustness(results)]
+    assert [n for n, _ in kept] == [1, 2, 3]

@@ -21,6 +21,7 @@ the maintainers' machine; :data:`SHIPPED`) are used, and ``plan`` says so. Other
 
 from __future__ import annotations
 
+import functools
 import heapq
 import json
 import math
@@ -234,7 +235,12 @@ def unpriced_agents(run: PlannedRun) -> int | None:
     if is_pettingzoo_scenario(c.scenario):
         return None
     agents = scenario_config(c.scenario, **c.env_overrides).n_vehicles
-    return None if agents == scenario_config(CALIBRATION_SCENARIO).n_vehicles else agents
+    return None if agents == _calibration_agents() else agents
+
+
+@functools.cache
+def _calibration_agents() -> int:
+    return scenario_config(CALIBRATION_SCENARIO).n_vehicles
 
 
 def estimate_seconds(run: PlannedRun, timings: dict[str, Any] | None = None) -> float | None:

@@ -9,8 +9,9 @@ lacks. Curves are the interquartile mean (IQM) across seeds of a trailing mean, 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -446,12 +447,22 @@ class _Row:
     references: dict[str, float] = field(default_factory=dict)
 
 
-def intervals_panel(ax: Axes, ivs: dict[str, Interval], names: Sequence[str]) -> None:
-    for y, m in enumerate(names):
-        i = ivs[m]
+def intervals_panel(
+    ax: Axes,
+    ivs: Mapping[Any, Interval],
+    names: Sequence[Any],
+    method: Callable[[Any], str] = str,
+    label: Callable[[Any], str] | None = None,
+) -> None:
+    """One row per key of ``names``, top down: the 95% interval as a band in the colour of
+    ``method(key)``, the estimate as a tick; labelled ``label(key)`` (default: the method's
+    name)."""
+    for y, key in enumerate(names):
+        i, m = ivs[key], method(key)
         ax.plot([i.low, i.high], [y, y], color=method_colour(m, y), lw=5, alpha=0.45)
         ax.plot([i.estimate], [y], "|", color="k", ms=12, mew=1.5)
-    ax.set_yticks(range(len(names)), [method_label(m) for m in names])
+    ticks = [label(key) if label else method_label(method(key)) for key in names]
+    ax.set_yticks(range(len(names)), ticks)
 
 
 def _final_rows(exps: Sequence[ExperimentResults]) -> list[_Row]:

@@ -29,7 +29,7 @@ from ugvbench.report.claims import (
     fmt_interval,
     judge,
 )
-from ugvbench.report.figures import Drawing, MissingData, need
+from ugvbench.report.figures import Drawing, MissingData, intervals_panel, need
 from ugvbench.report.results import ExperimentResults, Results
 from ugvbench.report.scores import final_scores, intervals
 from ugvbench.report.style import method_colour, method_label, new_figure, style_context
@@ -258,12 +258,14 @@ def extra_reward_sensitivity(results: Results) -> Drawing:
         left.set_ylim(len(methods) + 0.5, 0.5)
         left.set_ylabel("rank by final return (1: highest)")
         left.set_title("(a) rank per setting")
-        rows = [(k, m) for k in labels for m in methods if m in per_setting[k]]
-        for y, (k, m) in enumerate(rows):
-            i = per_setting[k][m]
-            right.plot([i.low, i.high], [y, y], color=method_colour(m), lw=4, alpha=0.5)
-            right.plot([i.estimate], [y], "|", color="k", ms=9, mew=1.3)
-        right.set_yticks(range(len(rows)), [f"{k}: {method_label(m)}" for k, m in rows])
+        rows = {(k, m): ivs[m] for k, ivs in per_setting.items() for m in methods if m in ivs}
+        intervals_panel(
+            right,
+            rows,
+            list(rows),
+            method=lambda row: row[1],
+            label=lambda row: f"{row[0]}: {method_label(row[1])}",
+        )
         right.tick_params(axis="y", labelsize=6)
         right.invert_yaxis()
         right.set_xlabel("final evaluation return (IQM, 95% CI)")
