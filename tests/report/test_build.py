@@ -27,7 +27,7 @@ def full_results(tmp_path_factory: pytest.TempPathFactory) -> Path:
     write_synthetic(root, "validation-spread", SPREAD, seeds=3)
     ablation = {"update-fitness": 10.0, "return-fitness": 0.0, "random-search": -5.0}
     write_synthetic(root, "ga-ablation", {"ga-maddpg": 5.0}, seeds=3, variant_levels=ablation)
-    four = {m: ALL_TEN[m] for m in ("ga-maddpg", "maddpg", "r-maddpg", "masac")}
+    four = {m: ALL_TEN[m] for m in load_spec("reward-sensitivity").algorithms}
     write_synthetic(root, "reward-sensitivity", four, seeds=3)
     write_synthetic(root, "ugv-scaling", {"ga-maddpg": 20.0, "maddpg": 10.0}, seeds=3)
     return root

@@ -12,8 +12,8 @@ from ugvbench.report.sensitivity import (
 
 from .conftest import ALL_TEN, write_synthetic
 
-#: The study's four: GA-MADDPG far above the others, MADDPG and R-MADDPG above MASAC.
-FOUR = {m: ALL_TEN[m] for m in ("ga-maddpg", "maddpg", "r-maddpg", "masac")}
+#: The study's four: GA-MADDPG far above the others, MADDPG and R-MADDPG above RMAPPO.
+FOUR = {m: ALL_TEN[m] for m in ("ga-maddpg", "maddpg", "r-maddpg", "rmappo")}
 NAMES = ["main-comparison", "reward-sensitivity"]
 LABELS = ["both weights 1", "w_comm 0.5", "w_comm 2", "w_dist 0.5", "w_dist 2"]
 
@@ -30,26 +30,26 @@ def test_every_setting_is_checked_with_the_study_s_methods_and_seeds(write_resul
     one, _, three = robustness(results)
     assert one.summary() == "kept: supported in every setting", one
     assert not one.flips
-    # claim 3 on the study's methods: MADDPG and R-MADDPG above MASAC, the one loser it has
+    # claim 3 on the study's methods: MADDPG and R-MADDPG above RMAPPO, the one loser it has
     parts = three.verdicts["w_dist 2"].parts
-    assert [p.what for p in parts] == ["MADDPG above MASAC", "R-MADDPG above MASAC"]
+    assert [p.what for p in parts] == ["MADDPG above RMAPPO", "R-MADDPG above RMAPPO"]
     assert all(str(p.verdict) == "supported" for p in parts)
-    # MATD3 (0) is main-comparison's best other learner, above MASAC (-13): the study is told,
+    # MATD3 (0) is main-comparison's best other learner, above RMAPPO (-11): the study is told,
     # and what naming it would cost claim 3
     sentence = best_other(results)
-    assert "MASAC, is not the best" in sentence and "should name it" in sentence
+    assert "RMAPPO, is not the best" in sentence and "should name it" in sentence
     assert "claim 3 would then have none of its losers" in sentence
 
 
 def test_a_verdict_that_flips_is_said_in_the_summary_and_the_readme(write_results, tmp_path):
-    best = {**ALL_TEN, "matd3": -20.0, "rmatd3": -20.0, "masac": -5.0}  # MASAC the best other
+    best = {**ALL_TEN, "matd3": -20.0, "rmatd3": -20.0, "rmappo": -5.0}  # RMAPPO the best other
     write_results("main-comparison", best, seeds=3)
     # with the communication weight doubled GA-MADDPG ends far below the other three; with the
     # distance weight halved level with MADDPG
     cells = {"comm-double": {"ga-maddpg": -80.0}, "dist-half": {"ga-maddpg": -10.0}}
     root = write_results("reward-sensitivity", FOUR, seeds=3, cell_levels=cells)
     results = load_results(root, NAMES)
-    assert best_other(results).startswith("The study's fourth method, MASAC, is the best")
+    assert best_other(results).startswith("The study's fourth method, RMAPPO, is the best")
     one = robustness(results)[0]
     assert one.flips
     assert str(one.verdicts["w_comm 2"].verdict) == "not supported"
