@@ -450,13 +450,14 @@ class _Row:
 def intervals_panel(
     ax: Axes,
     ivs: Mapping[Any, Interval],
-    names: Sequence[Any],
+    names: Sequence[Any] | None = None,
     method: Callable[[Any], str] = str,
     label: Callable[[Any], str] | None = None,
 ) -> None:
-    """One row per key of ``names``, top down: the 95% interval as a band in the colour of
-    ``method(key)``, the estimate as a tick; labelled ``label(key)`` (default: the method's
-    name)."""
+    """One row per key of ``names`` (default: every key of ``ivs``, in order), top down: the
+    95% interval as a band in the colour of ``method(key)``, the estimate as a tick; labelled
+    ``label(key)`` (default: the method's name)."""
+    names = list(ivs) if names is None else names
     for y, key in enumerate(names):
         i, m = ivs[key], method(key)
         ax.plot([i.low, i.high], [y, y], color=method_colour(m, y), lw=5, alpha=0.45)

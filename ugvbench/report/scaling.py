@@ -31,9 +31,13 @@ SCALING = "ugv-scaling"
 SOURCES = ("generalisation-2", "main-comparison", "generalisation-1")
 
 
+def _ugvs_of(manifest: dict) -> int:
+    return int(manifest["resolved"]["env"]["n_ugvs"])
+
+
 def _n_ugvs(res: ExperimentResults) -> int:
     """The number of UGVs the runs were trained with (from their manifests)."""
-    counts = {int(m["resolved"]["env"]["n_ugvs"]) for m in res.manifests}
+    counts = {_ugvs_of(m) for m in res.manifests}
     if len(counts) != 1:
         raise ValueError(f"{res.name}: runs of {sorted(counts)} UGVs in one setting")
     return counts.pop()
@@ -73,8 +77,8 @@ def scaling_results(results: Results) -> ExperimentResults | None:
 
 def sizes(res: ExperimentResults) -> dict[str, int]:
     """Variant label -> number of UGVs, for the variants of a :func:`scaling_results`
-    experiment that have runs (each checked to be one size there)."""
-    return {m["scenario"]: int(m["resolved"]["env"]["n_ugvs"]) for m in res.manifests}
+    experiment that have runs (:func:`scaling_results` checked that each is one size)."""
+    return {m["scenario"]: _ugvs_of(m) for m in res.manifests}
 
 
 def _claim11(res: ExperimentResults) -> CheckResult:

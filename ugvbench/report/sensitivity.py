@@ -262,7 +262,6 @@ def extra_reward_sensitivity(results: Results) -> Drawing:
         intervals_panel(
             right,
             rows,
-            list(rows),
             method=lambda row: row[1],
             label=lambda row: f"{row[0]}: {method_label(row[1])}",
         )
