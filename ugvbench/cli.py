@@ -541,14 +541,30 @@ def run_(
     ray_address: Annotated[
         str | None, typer.Option(help="Ray cluster HOST:PORT (default: start a local Ray).")
     ] = None,
+    skip_bundled: Annotated[
+        Path | None,
+        typer.Option(help="Skip the runs this bundle holds (e.g. results/paper), too."),
+    ] = None,
 ) -> None:
-    """Run an experiment's seeded sweep; resumes, skipping runs already stored."""
+    """Run an experiment's seeded sweep; resumes, skipping runs already stored (and, with
+    --skip-bundled, those of a bundle: `export --add` adds the new ones to it)."""
     from ugvbench.experiment.store import StoreError
     from ugvbench.experiment.sweep import run_sweep
+    from ugvbench.report.bundle import bundled_run_ids
 
     if workers is not None and workers < 1:
         raise typer.BadParameter("must be at least 1", param_hint="--workers")
-    _, runs = _planned(experiment, scale, seeds, algorithms, episodes)
+    spec, runs = _planned(experiment, scale, seeds, algorithms, episodes)
+    if skip_bundled is not None:
+        try:
+            held = bundled_run_ids(skip_bundled, spec.name)
+        except StoreError as err:
+            _fail(err)
+        console.print(
+            f"{sum(r.run_id in held for r in runs)} of {len(runs)} run(s) held by the bundle "
+            f"{escape(str(skip_bundled))}: skipped"
+        )
+        runs = [r for r in runs if r.run_id not in held]
     try:
         report = run_sweep(
             runs,
@@ -750,20 +766,25 @@ def export(
     scale: Annotated[
         str | None, typer.Option(help="Scale to export (default: the largest one stored).")
     ] = None,
+    add: Annotated[
+        bool, typer.Option(help="Keep what the bundle at OUT holds; add the store's runs to it.")
+    ] = False,
 ) -> None:
     """Write the results bundle of a store: what the report reads of it (the training tables in
     windows, evaluations, paths and manifests whole), small enough to commit; `ugvbench report
-    --results OUT` reads it as it reads the store."""
+    --results OUT` reads it as it reads the store. With --add, the bundle grows: a sweep
+    spread over machines whose stores do not last (`run --skip-bundled OUT`)."""
     from ugvbench.experiment.spec import SpecError
     from ugvbench.experiment.store import StoreError
     from ugvbench.report.export import export_bundle
 
     try:
-        made = export_bundle(results, out, experiments, scale)
+        made = export_bundle(results, out, experiments, scale, add=add)
     except (SpecError, StoreError, ValueError) as err:
         _fail(err)
     for name, (at, runs) in made.experiments.items():
-        console.print(f"{name}: {runs} runs at the {at} scale")
+        new = f" ({made.added.get(name, 0)} added)" if add else ""
+        console.print(f"{name}: {runs} runs at the {at} scale{new}")
     console.print(f"wrote {made.path.parent} ({made.bytes / 1e6:.1f} MB)")
 
 

@@ -210,3 +210,65 @@ def test_windows_change_no_verdict_of_the_per_episode_tables(store):
     assert [str(c.verdict) for c in a] == [str(c.verdict) for c in b]
     hits = [re.findall(r"GA-MADDPG (\d+) \[", c.result) for c in (a[1], b[1])]
     assert hits[0] and abs(int(hits[0][0]) - int(hits[1][0])) < 3, (a[1].result, b[1].result)
+
+
+def _part(store: Path, to: Path, drop: dict[str, set[int] | None]) -> Path:
+    """A copy of ``store`` without the runs of ``drop``: experiment -> its seeds (None: all)."""
+    _copy(store, to)
+    for name, seeds in drop.items():
+        for p in (to / name / "manifests").glob("*.json"):
+            if seeds is None or json.loads(p.read_text())["seed"] in seeds:
+                p.unlink()
+    return to
+
+
+def test_export_add_grows_a_bundle_into_the_export_of_both_stores(store, bundle, tmp_path):
+    """Two sessions' stores, overlapping in seed 1: the first exported, the second added,
+    make the bundle of one store holding both, byte for byte."""
+    first = _part(store, tmp_path / "a", {"main-comparison": {2}, "generalisation-1": None})
+    second = _part(store, tmp_path / "b", {"main-comparison": {0}, "mobile-vs-fixed-bs": None})
+    out = tmp_path / "grown"
+    export_bundle(first, out)
+    made = export_bundle(second, out, add=True)
+    assert made.added == {"main-comparison": 13, "generalisation-1": 24}  # seed 2; all of it
+    for p in sorted(bundle.rglob("*")):
+        if p.is_file():
+            assert (out / p.relative_to(bundle)).read_bytes() == p.read_bytes(), p
+    again = export_bundle(second, out, add=True)  # nothing new: the same bundle
+    assert set(again.added.values()) == {0} and again.bytes == made.bytes
+    replaced = export_bundle(second, tmp_path / "c")  # without --add: only the second store
+    assert replaced.experiments["main-comparison"] == ("small", 26)
+    assert "mobile-vs-fixed-bs" not in replaced.experiments
+
+
+def test_export_add_refuses_other_results_of_a_run_or_another_scale(store, tmp_path):
+    out = tmp_path / "paper"
+    export_bundle(store, out, ["mobile-vs-fixed-bs"])
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    other = tmp_path / "other"  # the same run ids, other numbers: not the same runs
+    write_synthetic(other, "mobile-vs-fixed-bs", {"ga-maddpg": -5.0}, seeds=1, budget=1_500)
+    with pytest.raises(
+        StoreError,
+        match=r"seed 0\) is in the bundle and in the store with another updates, evals: the same",
+    ):
+        export_bundle(other, out, add=True)
+    smoke = tmp_path / "smoke"
+    write_synthetic(smoke, "mobile-vs-fixed-bs", {"ga-maddpg": 5.0}, seeds=1, scale="smoke")
+    with pytest.raises(StoreError, match=r"its small scale, .* smoke scale; pass --scale small"):
+        export_bundle(smoke, out, add=True)
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before  # untouched
+
+
+def test_a_sweep_skips_the_runs_a_bundle_holds(tmp_path):
+    runner = CliRunner()
+    first, second, out = tmp_path / "first", tmp_path / "second", tmp_path / "paper"
+    smoke = ["main-comparison", "--scale", "smoke", "-a", "zero", "--seeds", "2"]
+    assert runner.invoke(app, ["run", *smoke[:-1], "1", "--results", str(first)]).exit_code == 0
+    assert runner.invoke(app, ["export", "--results", str(first), "--out", str(out)]).exit_code == 0
+    r = runner.invoke(app, ["run", *smoke, "--results", str(second), "--skip-bundled", str(out)])
+    assert r.exit_code == 0 and "1 of 2 run(s) held by the bundle" in r.output, r.output
+    assert [m["seed"] for m in ExperimentStore(second, "main-comparison").manifests()] == [1]
+    r = runner.invoke(app, ["export", "--results", str(second), "--out", str(out), "--add"])
+    assert r.exit_code == 0 and "2 runs at the smoke scale (1 added)" in r.output, r.output
+    r = runner.invoke(app, ["run", *smoke, "--results", str(second), "--skip-bundled", str(first)])
+    assert r.exit_code == 2 and "not a results bundle" in r.output, r.output

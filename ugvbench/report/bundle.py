@@ -60,6 +60,7 @@ __all__ = [
     "FORMAT",
     "BundleExperiment",
     "bundle_columns",
+    "bundled_run_ids",
     "experiment_files",
     "is_bundle",
     "read_bundle",
@@ -268,6 +269,19 @@ def read_bundle_experiment(root: Path, name: str) -> BundleExperiment | None:
         superseded=_manifest_list(mpath, doc, "superseded", name),
         other_scales={str(k): int(v) for k, v in other.items()} if isinstance(other, dict) else {},
     )
+
+
+def bundled_run_ids(root: Path, name: str) -> set[str]:
+    """The ids of the complete runs that the bundle at ``root`` holds of experiment ``name``
+    (those it uses and those it lists as superseded; none if it does not hold the experiment):
+    ``ugvbench run --skip-bundled`` does not make them again."""
+    if not is_bundle(root):
+        raise StoreError(
+            f"--skip-bundled {root}: not a results bundle (no {BUNDLE_FILE}); give the folder "
+            "that `ugvbench export` wrote"
+        )
+    part = read_bundle_experiment(root, name)
+    return set() if part is None else {m["run_id"] for m in [*part.runs, *part.superseded]}
 
 
 def _check_labels(path: Path, df: pd.DataFrame, runs: Mapping[str, dict[str, Any]]) -> None:

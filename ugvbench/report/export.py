@@ -9,8 +9,10 @@ report of the store.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+
+import pandas as pd
 
 from ugvbench.experiment.run_files import StoreError
 from ugvbench.experiment.spec import experiment_names
@@ -19,20 +21,25 @@ from ugvbench.report.bundle import (
     BundleExperiment,
     experiment_files,
     is_bundle,
+    read_bundle,
+    read_bundle_experiment,
     write_bundle,
 )
-from ugvbench.report.results import check_results_root, load_results
+from ugvbench.report.results import check_results_root, load_results, one_per_seed
+from ugvbench.report.verify import differences
 
-__all__ = ["ExportSummary", "export_bundle"]
+__all__ = ["ExportSummary", "add_runs", "export_bundle"]
 
 
 @dataclass(frozen=True)
 class ExportSummary:
-    """What an export wrote: per experiment its scale and runs, and the bundle's bytes."""
+    """What an export wrote: per experiment its scale and runs, and the bundle's bytes;
+    with ``add``, per experiment the runs the store added to the bundle."""
 
     path: Path
     experiments: dict[str, tuple[str | None, int]]
     bytes: int
+    added: dict[str, int] = field(default_factory=dict)
 
 
 def export_bundle(
@@ -40,11 +47,13 @@ def export_bundle(
     out: Path,
     experiments: Sequence[str] | None = None,
     scale: str | None = None,
+    add: bool = False,
 ) -> ExportSummary:
     """Write the bundle of the store at ``results`` into ``out``: the ``experiments`` (default:
     every spec that has complete runs there) at ``scale`` (default: the largest stored per
     experiment). ``out`` may be a bundle already: it is rewritten, and the experiments it held
-    that are not exported now are removed from it. It may not be a store or another folder."""
+    that are not exported now are removed from it; with ``add`` it keeps all it holds and the
+    store's runs are added to it (:func:`add_runs`). It may not be a store or another folder."""
     results, out = Path(results), Path(out)
     if is_bundle(results):
         raise StoreError(f"{results}: a bundle already; export reads a store of `ugvbench run`")
@@ -57,8 +66,8 @@ def export_bundle(
         )
     check_results_root(results)
     loaded = load_results(results, list(experiments) if experiments else experiment_names(), scale)
-    parts = [
-        BundleExperiment(
+    parts = {
+        r.name: BundleExperiment(
             name=r.name,
             scale=r.scale,
             tables=r.tables,
@@ -69,13 +78,74 @@ def export_bundle(
         )
         for r in loaded.experiments.values()
         if r.available
-    ]
+    }
     if not parts:
         raise StoreError(f"{results}: no complete run of {sorted(loaded.experiments)} to export")
-    path = write_bundle(out, parts)
-    files = [path, *(out / f for p in parts for f in experiment_files(p.name))]
+    added = {name: len(p.runs) for name, p in parts.items()}
+    if add and is_bundle(out):
+        for name in read_bundle(out)["experiments"]:
+            bundled = read_bundle_experiment(out, name)
+            assert bundled is not None  # an experiment that read_bundle lists
+            if name in parts:
+                parts[name], added[name] = add_runs(bundled, parts[name])
+            else:
+                parts[name] = bundled
+    path = write_bundle(out, list(parts.values()))
+    files = [path, *(out / f for p in parts.values() for f in experiment_files(p.name))]
     return ExportSummary(
         path=path,
-        experiments={p.name: (p.scale, len(p.runs)) for p in parts},
+        experiments={p.name: (p.scale, len(p.runs)) for p in parts.values()},
         bytes=sum(f.stat().st_size for f in files),
+        added=added,
     )
+
+
+def add_runs(bundled: BundleExperiment, new: BundleExperiment) -> tuple[BundleExperiment, int]:
+    """A bundle's experiment with a store's runs added (``ugvbench export --add``), and how many
+    were added: a bundle grows over sessions whose stores do not last.
+
+    Both must be of one scale. A run that both hold (one run id) must be the same run: its
+    config and every file but the wall-clock episodes the same (:func:`differences`); the
+    bundle's copy is kept. Of the rest, one run per (variant, method, seed) by the report's rule
+    (:func:`one_per_seed`), the others listed as superseded; failures are listed unless their
+    run is complete in either. The result is the export of a store holding both's runs."""
+    if bundled.scale != new.scale:
+        raise StoreError(
+            f"{new.name}: the bundle holds its {bundled.scale} scale, the store's runs to add "
+            f"are of the {new.scale} scale; pass --scale {bundled.scale} to add to it, or export "
+            "without --add to replace it"
+        )
+    theirs = {m["run_id"]: m for m in [*bundled.runs, *bundled.superseded]}
+    for m in new.runs:
+        differ = differences(m, theirs[m["run_id"]]) if m["run_id"] in theirs else []
+        if differ:
+            raise StoreError(
+                f"{new.name}: run {m['run_id']} ({m['algorithm']} {m['scenario']} seed "
+                f"{m['seed']}) is in the bundle and in the store with another "
+                f"{', '.join(differ)}: the same config made other results (`ugvbench verify` "
+                "says where); export without --add to replace the bundle's runs"
+            )
+    fresh = [m for m in new.runs if m["run_id"] not in theirs]
+    keep, lost = one_per_seed([*bundled.runs, *fresh])
+    kept = {m["run_id"] for m in keep}
+    complete = kept | {m["run_id"] for m in [*lost, *bundled.superseded, *new.superseded]}
+    tables = {}
+    for table, old in bundled.tables.items():
+        df = new.tables[table]
+        rows = [old[old["run_id"].isin(kept)], df[df["run_id"].isin(kept - set(theirs))]]
+        rows = [r for r in rows if not r.empty] or rows[:1]  # empty frames untype the others
+        merged = pd.concat(rows, ignore_index=True)
+        tables[table] = merged.sort_values("run_id", kind="stable", ignore_index=True)
+    runs = {
+        m["run_id"]: m
+        for m in [*bundled.superseded, *new.superseded, *lost, *bundled.failed, *new.failed]
+    }
+    return BundleExperiment(
+        name=new.name,
+        scale=new.scale,
+        tables=tables,
+        runs=keep,
+        failed=[m for i, m in runs.items() if i not in complete and m.get("status") == "failed"],
+        superseded=[m for i, m in runs.items() if i not in kept and m.get("status") != "failed"],
+        other_scales={**bundled.other_scales, **new.other_scales},
+    ), len(kept - set(theirs))

@@ -278,7 +278,7 @@ def _expected(name: str) -> ExperimentSpec | None:
         return None  # a stored experiment without a spec file here: expect what is stored
 
 
-def _one_per_seed(
+def one_per_seed(
     manifests: list[dict[str, Any]],
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """One run per (variant, method, seed): the largest budget, then the latest; and the rest.
@@ -370,7 +370,7 @@ def _from_store(root: Path, name: str, scale: str | None, verify: bool) -> Bundl
     for m in complete:
         counts[str(m.get("scale"))] = counts.get(str(m.get("scale")), 0) + 1
     chosen = scale or next((s for s in _BY_SIZE if s in counts), None)
-    keep, superseded = _one_per_seed([m for m in complete if m.get("scale") == chosen])
+    keep, superseded = one_per_seed([m for m in complete if m.get("scale") == chosen])
     ids = {m["run_id"] for m in keep}
     tables = {t: store.read(t, strict=True, run_ids=ids, verify=verify) for t in TABLES}
     failed = [m for m in manifests if m.get("status") == "failed" and m.get("scale") == chosen]

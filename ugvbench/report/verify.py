@@ -30,7 +30,7 @@ from ugvbench.experiment.store import TABLES, ExperimentStore
 from ugvbench.report.bundle import bundle_columns, read_bundle, read_bundle_experiment
 from ugvbench.report.windows import WINDOWED
 
-__all__ = ["RunCheck", "TableCheck", "Verification", "verify_bundle"]
+__all__ = ["HASHED", "RunCheck", "TableCheck", "Verification", "differences", "verify_bundle"]
 
 #: What is compared by content hash (full resolution), what only at the bundle's resolution.
 HASHED = ("updates", "evals", "trajectories", "policies")
@@ -100,19 +100,29 @@ def _difference(table: str, new: pd.DataFrame, old: pd.DataFrame) -> TableCheck:
     return TableCheck(table, True, f"equal at the bundle's resolution ({len(new)} rows{aside})")
 
 
+def differences(mine: dict, theirs: dict) -> list[str]:
+    """What differs between two complete manifests of one run id: ``config`` (the run config
+    or the resolved config) and each of :data:`HASHED` whose file's sha256 differs. Empty: the
+    same run, all but its wall clocks."""
+    same_config = (
+        mine["run_config"] == theirs["run_config"] and mine["resolved"] == theirs["resolved"]
+    )
+    files = [k for k in HASHED if mine["files"][k]["sha256"] != theirs["files"][k]["sha256"]]
+    return ([] if same_config else ["config"]) + files
+
+
 def _check_run(
     store: ExperimentStore, mine: dict, theirs: dict, bundled: dict[str, pd.DataFrame]
 ) -> list[TableCheck]:
     run_id = mine["run_id"]
-    same_config = (
-        mine["run_config"] == theirs["run_config"] and mine["resolved"] == theirs["resolved"]
-    )
+    differ = differences(mine, theirs)
+    same_config = "config" not in differ
     config = "equal" if same_config else "differ from the bundle's manifest"
     config = f"run config and resolved config {config}"
     checks = [TableCheck("config", same_config, config)]
     # the files whose sha256 is not the original's are compared at the bundle's resolution
     # (the episodes always: their wall clocks differ); only those are read
-    differ = [k for k in HASHED if mine["files"][k]["sha256"] != theirs["files"][k]["sha256"]]
+    differ = [k for k in differ if k != "config"]
     tables = [t for t in ("episodes", *differ) if t in TABLES]
     new = {t: store.read(t, strict=True, run_ids={run_id}) for t in tables}
     new |= {t: WINDOWED[t](new[t]) for t in tables if t in WINDOWED}  # the bundle's resolution
