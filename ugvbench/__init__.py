@@ -2,6 +2,10 @@
 
 from importlib.metadata import PackageNotFoundError, version
 
+from ugvbench.simd import hold_numpy_dispatch
+
+hold_numpy_dispatch()  # before anything imports numpy: a run's numbers do not depend on the CPU
+
 try:
     __version__ = version("ugvbench")
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
