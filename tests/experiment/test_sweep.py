@@ -13,6 +13,7 @@ import pytest
 from ugvbench.experiment.spec import load_spec, plan_runs
 from ugvbench.experiment.store import ExperimentStore, LockedError, StoreError
 from ugvbench.experiment.sweep import run_sweep
+from ugvbench.simd import numpy_dispatch
 
 from .conftest import stored_tables
 
@@ -33,6 +34,7 @@ def test_sweep_stores_every_run_and_resumes(tiny_spec, tmp_path):
     store = ExperimentStore(tmp_path, "tiny")
     m = store.manifest(runs[0].run_id)
     assert m["status"] == "complete" and m["versions"]["ugvbench"]
+    assert m["versions"]["numpy_simd"] == numpy_dispatch()  # the workers' numpy, as ours
     assert {"started", "ended", "host", "resolved", "rows", "git_commit"} <= set(m)
     again = run_sweep(runs, tmp_path, workers=2)
     assert len(again.skipped) == 4 and not again.completed
