@@ -40,7 +40,9 @@ def pair(tmp_path: Path) -> tuple[Path, Path, Path]:
     levels = {"ga-maddpg": 5.0, "maddpg": 2.0}
     for root in (original, same):
         write_synthetic(root, "generalisation-2", levels, seeds=2, budget=1_000)
-    write_synthetic(other, "generalisation-2", {**levels, "maddpg": 2.5}, seeds=2, budget=1_000)
+    with pytest.MonkeyPatch.context() as mp:  # made where numpy took its AVX-512 paths
+        mp.setattr("ugvbench.experiment.store.numpy_dispatch", lambda: ["X86_V3", "X86_V4"])
+        write_synthetic(other, "generalisation-2", {**levels, "maddpg": 2.5}, seeds=2, budget=1_000)
     export_bundle(original, tmp_path / "bundle")
     return tmp_path / "bundle", same, other
 
@@ -56,6 +58,11 @@ def test_a_run_that_differs_is_named_with_its_columns(pair):
     assert details["episodes"].startswith("differs: return (")
     assert "max |diff|" in details["episodes"] and "comm_return" not in details["episodes"]
     assert details["evals"].startswith("sha256 differs from the original's; differs: return")
+    differing = {r.run_id for r in bad}
+    gaps = [n for n in checked.notes if n.split()[0] in differing]
+    assert len(gaps) == 2 and all(
+        "numpy_simd ['X86_V3', 'X86_V4'], the bundle's" in n for n in gaps
+    )
 
 
 def test_cli_verify_exit_status_and_advice(pair, tmp_path):

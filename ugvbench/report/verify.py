@@ -30,7 +30,15 @@ from ugvbench.experiment.store import TABLES, ExperimentStore
 from ugvbench.report.bundle import bundle_columns, read_bundle, read_bundle_experiment
 from ugvbench.report.windows import WINDOWED
 
-__all__ = ["HASHED", "RunCheck", "TableCheck", "Verification", "differences", "verify_bundle"]
+__all__ = [
+    "HASHED",
+    "RunCheck",
+    "TableCheck",
+    "Verification",
+    "differences",
+    "verify_bundle",
+    "version_gaps",
+]
 
 #: What is compared by content hash (full resolution), what only at the bundle's resolution.
 HASHED = ("updates", "evals", "trajectories", "policies")
@@ -111,6 +119,17 @@ def differences(mine: dict, theirs: dict) -> list[str]:
     return ([] if same_config else ["config"]) + files
 
 
+def version_gaps(mine: dict, theirs: dict) -> list[str]:
+    """The manifests' ``versions`` (python, torch, numpy, its SIMD targets, ugvbench) that
+    differ, each as "NAME MINE, the bundle's THEIRS": where a run that differs may come from."""
+    a, b = mine.get("versions") or {}, theirs.get("versions") or {}
+    return [
+        f"{k} {a.get(k, 'not recorded')}, the bundle's {b.get(k, 'not recorded')}"
+        for k in sorted(set(a) | set(b))
+        if a.get(k) != b.get(k)
+    ]
+
+
 def _check_run(
     store: ExperimentStore, mine: dict, theirs: dict, bundled: dict[str, pd.DataFrame]
 ) -> list[TableCheck]:
@@ -178,6 +197,9 @@ def verify_bundle(
             checks = _check_run(store, m, theirs[m["run_id"]], part.tables)
             labels = (m["scenario"], m["algorithm"], int(m["seed"]), m["run_id"])
             out.runs.append(RunCheck(name, *labels, checks))
+            gaps = version_gaps(m, theirs[m["run_id"]])
+            if gaps and not out.runs[-1].equal:
+                out.notes.append(f"{m['run_id']} differs; it was made with {'; '.join(gaps)}")
         done = {r.run_id for r in out.runs if r.experiment == name}
         if len(theirs) > len(done):
             out.notes.append(
