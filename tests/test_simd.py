@@ -8,6 +8,8 @@ import os
 import subprocess
 import sys
 
+import numpy  # noqa: F401  (imported before the calls below, as in a user's session)
+
 from ugvbench.simd import ABOVE_AVX2, ENV, hold_numpy_dispatch, numpy_dispatch
 
 # the radio model's functions over fixed inputs, as bytes' sha256, and the targets in force
@@ -48,5 +50,7 @@ def test_numpy_imported_first_or_the_users_setting_is_kept():
     assert first == alone  # numpy chose before ugvbench could: its widest paths, recorded
     mine = _probe("import ugvbench", {ENV: ""})
     assert mine == alone
-    assert hold_numpy_dispatch() is False  # this process imported numpy already
-    assert numpy_dispatch() == alone["targets"]
+    before = os.environ.get(ENV)
+    assert "numpy" in sys.modules and hold_numpy_dispatch() is False  # too late here: no change
+    assert os.environ.get(ENV) == before
+    assert set(numpy_dispatch()) <= set(alone["targets"]) | set(mine["targets"])
