@@ -1,6 +1,11 @@
 """Test-wide settings: one torch thread, as every run uses (and fast on a loaded machine); no
 test reads or writes the calibration of the user who runs it."""
 
+# first: importing ugvbench holds numpy's SIMD dispatch (ugvbench.simd), which torch's import of
+# numpy would settle otherwise; the tests run as `ugvbench run` and its workers do
+import ugvbench  # noqa: F401
+
+# isort: split
 import pytest
 import torch
 

@@ -1,33 +1,48 @@
-"""numpy's SIMD dispatch is held below AVX-512 when ugvbench is imported, so that the radio
-model's float64 functions round as on any x86-64 CPU; a user's own choice is kept."""
+"""numpy's and torch's SIMD dispatch are held at AVX2 when ugvbench is imported, so that the
+radio model's float64 functions and the learners' float32 kernels round as on an AVX2 CPU; a
+user's own choice is kept."""
 
 from __future__ import annotations
 
 import json
 import os
+import platform
 import subprocess
 import sys
 
 import numpy  # noqa: F401  (imported before the calls below, as in a user's session)
+import pytest
 
-from ugvbench.simd import ABOVE_AVX2, ENV, hold_numpy_dispatch, numpy_dispatch
+from ugvbench.simd import (
+    ABOVE_AVX2,
+    NUMPY_ENV,
+    TORCH_ENV,
+    hold_dispatch,
+    numpy_dispatch,
+    torch_dispatch,
+)
 
-# the radio model's functions over fixed inputs, as bytes' sha256, and the targets in force
+# the radio model's functions and a distributional critic's kernels over fixed inputs, as the
+# sha256 of their bytes, and the targets in force
 PROBE = """
-import hashlib, json, sys
+import hashlib, json
 {first}
 import numpy as np
-from ugvbench.simd import numpy_dispatch
+import torch
+from ugvbench.simd import numpy_dispatch, torch_dispatch
 x = np.linspace(-30.0, 30.0, 100_003)
 y = np.linspace(1e-3, 50.0, 100_003)
 out = [np.exp(x), np.log(y), np.log10(y), np.arctan2(x, y), np.sin(x), np.cos(x)]
+t = torch.from_numpy(x.astype(np.float32))[: 51 * 1960].reshape(-1, 51)  # 51 atoms
+out += [torch.log_softmax(t, -1).numpy(), torch.softmax(t / 9, -1).numpy()]
 digest = hashlib.sha256(b"".join(a.tobytes() for a in out)).hexdigest()
-print(json.dumps({{"digest": digest, "targets": numpy_dispatch()}}))
+print(json.dumps({{"digest": digest, "numpy": numpy_dispatch(), "torch": torch_dispatch()}}))
 """
+X86 = platform.machine().lower() in ("x86_64", "amd64")
 
 
 def _probe(first: str, env: dict[str, str]) -> dict:
-    clean = {k: v for k, v in os.environ.items() if k != ENV}
+    clean = {k: v for k, v in os.environ.items() if k not in (NUMPY_ENV, TORCH_ENV)}
     code = PROBE.format(first=first)
     done = subprocess.run(
         [sys.executable, "-c", code], env={**clean, **env}, capture_output=True, text=True
@@ -36,21 +51,22 @@ def _probe(first: str, env: dict[str, str]) -> dict:
     return json.loads(done.stdout)
 
 
-def test_importing_ugvbench_gives_the_baseline_cpus_numbers():
+@pytest.mark.skipif(not X86, reason="the held targets are x86-64's")
+def test_importing_ugvbench_gives_an_avx2_cpus_numbers():
     held = _probe("import ugvbench", {})
-    # numpy with every dispatch target above its x86-64 baseline disabled: any such CPU's path
-    baseline = _probe("", {ENV: " ".join(("X86_V3", *ABOVE_AVX2))})
-    assert held["digest"] == baseline["digest"]
-    assert not set(held["targets"]) & set(ABOVE_AVX2)
+    # numpy and torch told to use nothing above AVX2: an AVX2 CPU's paths
+    avx2 = _probe("", {NUMPY_ENV: " ".join(ABOVE_AVX2), TORCH_ENV: "avx2"})
+    assert held == avx2
+    assert not set(held["numpy"]) & set(ABOVE_AVX2) and held["torch"] in ("AVX2", "DEFAULT")
 
 
-def test_numpy_imported_first_or_the_users_setting_is_kept():
-    first = _probe("import numpy, ugvbench", {})
+def test_libraries_imported_first_or_the_users_setting_are_kept():
     alone = _probe("", {})
-    assert first == alone  # numpy chose before ugvbench could: its widest paths, recorded
-    mine = _probe("import ugvbench", {ENV: ""})
-    assert mine == alone
-    before = os.environ.get(ENV)
-    assert "numpy" in sys.modules and hold_numpy_dispatch() is False  # too late here: no change
-    assert os.environ.get(ENV) == before
-    assert set(numpy_dispatch()) <= set(alone["targets"]) | set(mine["targets"])
+    assert _probe("import numpy, torch, ugvbench", {}) == alone  # they chose before ugvbench
+    assert _probe("import ugvbench", {NUMPY_ENV: "", TORCH_ENV: "default" if X86 else ""}) == (
+        _probe("", {NUMPY_ENV: "", TORCH_ENV: "default" if X86 else ""})
+    )
+    before = {k: os.environ.get(k) for k in (NUMPY_ENV, TORCH_ENV)}
+    assert hold_dispatch() == []  # numpy and torch are imported in this process: too late
+    assert {k: os.environ.get(k) for k in (NUMPY_ENV, TORCH_ENV)} == before
+    assert set(numpy_dispatch()) <= set(alone["numpy"]) and torch_dispatch()

@@ -2,9 +2,9 @@
 
 from importlib.metadata import PackageNotFoundError, version
 
-from ugvbench.simd import hold_numpy_dispatch
+from ugvbench.simd import hold_dispatch
 
-hold_numpy_dispatch()  # before anything imports numpy: a run's numbers do not depend on the CPU
+hold_dispatch()  # before numpy and torch are imported: a run's numbers do not depend on the CPU
 
 try:
     __version__ = version("ugvbench")

@@ -1,37 +1,59 @@
-"""numpy's SIMD dispatch held below AVX-512, so that a run's numbers do not depend on the CPU.
+"""numpy's and torch's SIMD dispatch held at AVX2, so that a run's numbers do not depend on the CPU.
 
-numpy picks, at import, the widest SIMD code its build has for the machine. On a CPU with
-AVX-512 (x86-64-v4), its float64 ``exp``, ``log``, ``log10`` and ``arctan2`` take AVX-512 paths
-that round differently in the last bit from those of an AVX2 or older CPU (``sin``, ``cos`` and
-``sqrt`` do not). The radio model is made of these functions, so the same run made on the two
-kinds of CPU gives returns and SIR apart by about 1e-14 (the learners' float32 inputs round it
-away: the updates and weights stay identical). :func:`hold_numpy_dispatch`, called when
-``ugvbench`` is imported, disables numpy's dispatch targets above AVX2 through numpy's own
-``NPY_DISABLE_CPU_FEATURES`` (read once, at numpy's import), unless the user set it; a process
-that imported numpy before ugvbench keeps numpy's choice, and every manifest records the targets
-in force (``versions.numpy_simd``). Names a build or machine does not have are ignored by numpy.
+numpy and torch pick the widest SIMD code they have for the machine. On a CPU with AVX-512
+(x86-64-v4) both take AVX-512 paths that round differently in the last bit from those of an AVX2
+CPU:
+
+- numpy's float64 ``exp``, ``log``, ``log10`` and ``arctan2`` (``sin``, ``cos`` and ``sqrt`` do
+  not differ), the radio model's functions: the same run's returns and SIR differ by about
+  1e-14;
+- torch's vectorised kernels (``torch.backends.cpu.get_cpu_capability()`` AVX512): MAD3PG's
+  distributional critic drifts by about 1e-6 within 16 episodes; MADDPG's family and R-MADDPG
+  were found identical.
+
+:func:`hold_dispatch`, called when ``ugvbench`` is imported, sets their own variables before
+they are imported: ``NPY_DISABLE_CPU_FEATURES`` to numpy's targets above AVX2 (names a build or
+machine lacks are ignored) and, on x86-64, ``ATEN_CPU_CAPABILITY=avx2``; each is left alone
+when the user set it or the library is imported already, and every manifest records what was in
+force (``versions.numpy_simd``, ``versions.torch_cpu``). MKL's matrix products keep their own
+choice: the regression runs and a paper-scale R-MADDPG run were identical with it.
 """
 
 from __future__ import annotations
 
 import os
+import platform
 import sys
 
-__all__ = ["ABOVE_AVX2", "ENV", "hold_numpy_dispatch", "numpy_dispatch"]
+__all__ = [
+    "ABOVE_AVX2",
+    "NUMPY_ENV",
+    "TORCH_ENV",
+    "hold_dispatch",
+    "numpy_dispatch",
+    "torch_dispatch",
+]
 
 #: numpy 2.4's x86 dispatch targets above AVX2 (x86-64-v3).
 ABOVE_AVX2 = ("X86_V4", "AVX512_ICL", "AVX512_SPR")
 #: numpy's variable, read when numpy is imported.
-ENV = "NPY_DISABLE_CPU_FEATURES"
+NUMPY_ENV = "NPY_DISABLE_CPU_FEATURES"
+#: torch's variable, read when its first vectorised kernel runs.
+TORCH_ENV = "ATEN_CPU_CAPABILITY"
 
 
-def hold_numpy_dispatch() -> bool:
-    """Disable numpy's targets above AVX2 for this process and those it starts, unless numpy
-    is imported already or the user chose ``NPY_DISABLE_CPU_FEATURES``; whether it did."""
-    if "numpy" in sys.modules or ENV in os.environ:
-        return False
-    os.environ[ENV] = " ".join(ABOVE_AVX2)
-    return True
+def hold_dispatch() -> list[str]:
+    """Hold numpy and torch at AVX2 in this process and those it starts; the variables set
+    (none where the user set them or the library is imported already)."""
+    held = []
+    if "numpy" not in sys.modules and NUMPY_ENV not in os.environ:
+        os.environ[NUMPY_ENV] = " ".join(ABOVE_AVX2)
+        held.append(NUMPY_ENV)
+    x86 = platform.machine().lower() in ("x86_64", "amd64")
+    if x86 and "torch" not in sys.modules and TORCH_ENV not in os.environ:
+        os.environ[TORCH_ENV] = "avx2"
+        held.append(TORCH_ENV)
+    return held
 
 
 def numpy_dispatch() -> list[str]:
@@ -41,3 +63,10 @@ def numpy_dispatch() -> list[str]:
     except ImportError:  # pragma: no cover - another numpy layout
         return []
     return [t for t in __cpu_dispatch__ if __cpu_features__.get(t)]
+
+
+def torch_dispatch() -> str:
+    """torch's CPU capability in force in this process, e.g. ``"AVX2"``."""
+    import torch
+
+    return str(torch.backends.cpu.get_cpu_capability())

@@ -75,7 +75,7 @@ from ugvbench.experiment.run_files import (
 from ugvbench.experiment.runner import RunResult
 from ugvbench.experiment.spec import PlannedRun, valid_name
 from ugvbench.lockfile import lock_provenance
-from ugvbench.simd import numpy_dispatch
+from ugvbench.simd import numpy_dispatch, torch_dispatch
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -413,6 +413,7 @@ class ExperimentStore:
                 "torch": torch.__version__,
                 "numpy": np.__version__,
                 "numpy_simd": numpy_dispatch(),
+                "torch_cpu": torch_dispatch(),
                 "ugvbench": __version__,
             },
             "lock": lock_provenance(),
