@@ -1,16 +1,21 @@
 """``ugvbench verify``: a bundle's runs made again give its numbers, and a run that does not is
 named with the column that differs."""
 
+from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from ugvbench.cli import app
 from ugvbench.experiment.spec import load_spec, plan_runs
+from ugvbench.experiment.store import ExperimentStore
 from ugvbench.experiment.sweep import run_sweep
+from ugvbench.report.bundle import read_bundle_experiment, write_bundle
 from ugvbench.report.export import export_bundle
 from ugvbench.report.verify import verify_bundle
+from ugvbench.report.windows import compensated_window_means
 
 from .conftest import write_synthetic
 
@@ -63,6 +68,34 @@ def test_a_run_that_differs_is_named_with_its_columns(pair):
     assert len(gaps) == 2 and all(
         "numpy_simd ['X86_V3', 'X86_V4'], the bundle's" in n for n in gaps
     )
+
+
+def test_a_bundle_reduced_with_other_runs_is_verified_by_its_compensated_sums(tmp_path):
+    """The first paper runs were windowed in tables where another run's column held a NaN, so
+    pandas summed their columns by compensated summation: those equal, exactly, and say so."""
+    bundle, same = tmp_path / "bundle", tmp_path / "same"
+    levels = {"ga-maddpg": 5.0, "maddpg": 2.0}
+    write_synthetic(same, "generalisation-2", levels, seeds=1, budget=12_000)  # windows of 24
+    export_bundle(same, bundle)
+    part = read_bundle_experiment(bundle, "generalisation-2")
+    episodes = part.tables["episodes"].copy()
+    run_id = sorted(episodes.run_id.unique())[0]
+    raw = ExperimentStore(same, "generalisation-2").read("episodes", run_ids={run_id})
+    rows = episodes.run_id == run_id
+    episodes.loc[rows, "return"] = compensated_window_means(raw, "return")
+    assert not episodes["return"].equals(part.tables["episodes"]["return"])  # other last bits
+    write_bundle(bundle, [replace(part, tables={**part.tables, "episodes": episodes})])
+    checked = verify_bundle(bundle, same)
+    assert checked.equal
+    detail = {r.run_id: {c.table: c.detail for c in r.checks} for r in checked.runs}
+    assert "return equal as compensated sums" in detail[run_id]["episodes"]
+    others = [d["episodes"] for r, d in detail.items() if r != run_id]
+    assert others and not any("compensated" in d for d in others)
+    # a value off by one in its last bit is neither sum: it differs
+    episodes.loc[rows, "return"] = np.nextafter(episodes.loc[rows, "return"], np.inf)
+    write_bundle(bundle, [replace(part, tables={**part.tables, "episodes": episodes})])
+    bad = [r for r in verify_bundle(bundle, same).runs if not r.equal]
+    assert [r.run_id for r in bad] == [run_id]
 
 
 def test_cli_verify_exit_status_and_advice(pair, tmp_path):

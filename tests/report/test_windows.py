@@ -9,6 +9,7 @@ from ugvbench.report.scores import loss_change, window_scores
 from ugvbench.report.windows import (
     EPISODE_SPREADS,
     ROWS,
+    compensated_window_means,
     window_length,
     windowed_episodes,
     windowed_updates,
@@ -67,6 +68,33 @@ def test_a_short_run_keeps_its_episodes_and_a_ragged_one_a_short_last_window():
     assert w[ROWS].eq(1).all() and w["return_sd"].eq(0.0).all()
     ragged = windowed_episodes(_episodes("r", 1_201))  # windows of 2, the last of one
     assert len(ragged) == 601 and ragged[ROWS].iloc[-1] == 1 and ragged.episode.iloc[-1] == 1_200
+
+
+def test_a_runs_windows_do_not_depend_on_the_other_runs_of_the_table():
+    """pandas sums a column by ``np.add.reduceat`` or, where the table's column holds a NaN, by
+    compensated summation: another run's missing gene must not change this run's last bits."""
+    alone = _episodes("a", 60_000, 3)
+    other = _episodes("b", 60_000, 4).assign(hp_actor_lr=np.nan, **{"return": np.nan})
+    both = windowed_episodes(pd.concat([other, alone], ignore_index=True))
+    mine = both[both.run_id == "a"].reset_index(drop=True)
+    pd.testing.assert_frame_equal(mine, windowed_episodes(alone), check_exact=True)
+    # and the two sums do differ in the last bits: the compensated one is another number
+    compensated = compensated_window_means(alone, "return")
+    assert (compensated != mine["return"].to_numpy()).sum() > 100
+    assert np.allclose(compensated, mine["return"], rtol=1e-14, atol=0)
+
+
+def test_compensated_means_are_pandas_grouped_means_of_a_column_with_a_nan():
+    run = _episodes("a", 60_000, 5)
+    run["return"] = run["return"] * 10.0 ** np.random.default_rng(6).uniform(-4, 4, len(run))
+    run.loc[[7, 70, 59_999], "return"] = np.nan  # skipped, as pandas skips them
+    by_pandas = run.groupby(run["episode"] // 120)["return"].mean().to_numpy()
+    assert np.array_equal(compensated_window_means(run, "return"), by_pandas)
+    assert np.array_equal(windowed_episodes(run)["return"].to_numpy(), by_pandas)
+    shuffled = run.sample(frac=1.0, random_state=0)  # episode order, not row order
+    assert np.array_equal(compensated_window_means(shuffled, "return"), by_pandas)
+    with pytest.raises(ValueError, match="one run"):
+        compensated_window_means(pd.concat([run, _episodes("b", 10)]), "return")
 
 
 def test_update_windows_are_per_agent_and_keep_the_transition_count():

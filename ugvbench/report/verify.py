@@ -13,6 +13,11 @@ in that store and compares, per run:
   against the bundle's, every column but the wall-clock ones, exactly; and where a file's hash
   differed, its table at the bundle's resolution too, to say which column differs and by how
   much.
+
+A bundle's first runs were reduced to windows in a table with other runs, where pandas summed
+a column by compensated summation if another run's column held a NaN
+(:mod:`ugvbench.report.windows`): an episodes column that differs is also compared with the
+compensated means of the new run's rows, exactly, and the check says which columns equal so.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from ugvbench.experiment.run_files import StoreError
 from ugvbench.experiment.runner import WALL_COLUMNS
 from ugvbench.experiment.store import TABLES, ExperimentStore
 from ugvbench.report.bundle import bundle_columns, read_bundle, read_bundle_experiment
-from ugvbench.report.windows import WINDOWED
+from ugvbench.report.windows import WINDOWED, compensated_window_means
 
 __all__ = [
     "HASHED",
@@ -83,19 +88,31 @@ class Verification:
         return bool(self.runs) and all(r.equal for r in self.runs)
 
 
-def _difference(table: str, new: pd.DataFrame, old: pd.DataFrame) -> TableCheck:
-    """``new`` against ``old`` (rows of one run at the bundle's resolution), wall clocks aside."""
+def _same(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return (x == y) | (np.isnan(x) & np.isnan(y))
+
+
+def _difference(
+    table: str, new: pd.DataFrame, old: pd.DataFrame, raw: pd.DataFrame | None = None
+) -> TableCheck:
+    """``new`` against ``old`` (rows of one run at the bundle's resolution), wall clocks aside;
+    a float column of the episodes that differs is compared again as the compensated means of
+    the run's ``raw`` rows (module doc)."""
     columns = [c for c in bundle_columns(table) if c not in WALL_COLUMNS]
     new = new[columns].reset_index(drop=True)
     old = old[columns].reset_index(drop=True)
     if new.shape != old.shape:
         return TableCheck(table, False, f"{len(new)} rows, the bundle has {len(old)}")
-    differing = []
+    differing, compensated = [], []
     for c in columns:
         a, b = new[c], old[c]
         if a.dtype.kind == "f" or b.dtype.kind == "f":
             x, y = a.to_numpy(np.float64), b.to_numpy(np.float64)
-            same = (x == y) | (np.isnan(x) & np.isnan(y))
+            same = _same(x, y)
+            summed = raw is not None and table == "episodes" and c in raw and not same.all()
+            if summed and _same(compensated_window_means(raw, c), y).all():
+                compensated.append(c)
+                continue
             if not same.all():
                 gap = np.nanmax(np.abs(x - y)) if np.isfinite(x - y).any() else np.inf
                 differing.append(f"{c} ({int((~same).sum())} rows, max |diff| {gap:.3g})")
@@ -105,7 +122,14 @@ def _difference(table: str, new: pd.DataFrame, old: pd.DataFrame) -> TableCheck:
         return TableCheck(table, False, "differs: " + "; ".join(differing))
     clocks = [c for c in WALL_COLUMNS if c in bundle_columns(table)]
     aside = f", {', '.join(clocks)} aside" if clocks else ""
-    return TableCheck(table, True, f"equal at the bundle's resolution ({len(new)} rows{aside})")
+    summed = (
+        f"; {', '.join(compensated)} equal as compensated sums, as the bundle's table was reduced"
+        if compensated
+        else ""
+    )
+    return TableCheck(
+        table, True, f"equal at the bundle's resolution ({len(new)} rows{aside}){summed}"
+    )
 
 
 def differences(mine: dict, theirs: dict) -> list[str]:
@@ -143,8 +167,8 @@ def _check_run(
     # (the episodes always: their wall clocks differ); only those are read
     differ = [k for k in differ if k != "config"]
     tables = [t for t in ("episodes", *differ) if t in TABLES]
-    new = {t: store.read(t, strict=True, run_ids={run_id}) for t in tables}
-    new |= {t: WINDOWED[t](new[t]) for t in tables if t in WINDOWED}  # the bundle's resolution
+    raw = {t: store.read(t, strict=True, run_ids={run_id}) for t in tables}
+    new = raw | {t: WINDOWED[t](raw[t]) for t in tables if t in WINDOWED}  # bundle resolution
     for kind in ("episodes", *HASHED):
         if kind not in differ and kind != "episodes":
             digest = mine["files"][kind]["sha256"][:12]
@@ -156,7 +180,8 @@ def _check_run(
                 TableCheck(kind, False, "the weights' sha256 differs from the original's")
             )
         else:
-            check = _difference(kind, new[kind], bundled[kind][bundled[kind]["run_id"] == run_id])
+            theirs_rows = bundled[kind][bundled[kind]["run_id"] == run_id]
+            check = _difference(kind, new[kind], theirs_rows, raw[kind])
             if kind != "episodes":  # equal at the bundle's resolution, yet not the same file
                 check = TableCheck(
                     kind, False, f"sha256 differs from the original's; {check.detail}"

@@ -20,6 +20,15 @@ A run of at most that many rows keeps one row per window of one, its values unch
 report reduces a full store with these functions and ``ugvbench export`` writes what they give,
 so a report of the bundle and one of the store are made from the same numbers
 (:mod:`ugvbench.report.bundle`).
+
+Each run is reduced on its own, so that its windows are a function of its rows alone, as its
+rows are of its spec and seed. Reduced in one table with other runs, they were not to the last
+bit: pandas' grouped mean sums a column's windows by ``np.add.reduceat`` where the column holds
+no NaN in the whole table and by compensated (Kahan) summation where it holds one, so a run's
+``hp_actor_lr`` came out 1e-4 beside a run that has no such gene and 9.999999999999999e-05
+alone. The runs bundled before each run was reduced on its own (``results/paper``'s first 78)
+were reduced so; ``ugvbench verify`` accepts a column of theirs that equals the compensated
+sum of the run's rows (:func:`compensated_window_means`).
 """
 
 from __future__ import annotations
@@ -34,6 +43,7 @@ __all__ = [
     "EPISODE_WINDOWS",
     "UPDATE_WINDOWS",
     "WINDOWED",
+    "compensated_window_means",
     "window_length",
     "windowed_episodes",
     "windowed_updates",
@@ -68,19 +78,27 @@ def _reduce(
     spreads: tuple[str, ...] = (),
 ) -> pd.DataFrame:
     """One row per run, ``keys`` and window of ``index`` (sorted so), the columns of ``df``
-    then :data:`ROWS` and ``spreads``."""
-    labels = [c for c in LABELS if c in df.columns]
-    values = [c for c in df.columns if c not in (*labels, *keys, index)]
+    then :data:`ROWS` and ``spreads``; each run reduced on its own (module doc)."""
     columns = [*df.columns, ROWS, *spreads]
     if df.empty:
         return pd.DataFrame({c: df[c] if c in df else pd.Series(dtype="float64") for c in columns})
-    run_code, runs = pd.factorize(df["run_id"], sort=True)
+    runs = [
+        _reduce_run(run, index, windows, keys, spreads)
+        for _, run in df.groupby("run_id", sort=True, observed=True)
+    ]
+    return pd.concat(runs, ignore_index=True)[columns]
+
+
+def _reduce_run(
+    df: pd.DataFrame, index: str, windows: int, keys: tuple[str, ...], spreads: tuple[str, ...]
+) -> pd.DataFrame:
+    """:func:`_reduce` of one run's rows."""
+    labels = [c for c in LABELS if c in df.columns]
+    values = [c for c in df.columns if c not in (*labels, *keys, index)]
     index_values = df[index].to_numpy(dtype=np.int64)
-    length = np.zeros(len(runs), dtype=np.int64)
-    np.maximum.at(length, run_code, index_values + 1)
-    step = window_length(length, windows)[run_code]
-    # one int64 key per (run, keys, window), ordered so
-    key = run_code.astype(np.int64)
+    step = window_length(int(index_values.max()) + 1, windows)
+    # one int64 key per (keys, window), ordered so
+    key = np.zeros(len(df), dtype=np.int64)
     for k in keys:
         codes = df[k].to_numpy(dtype=np.int64)
         key = key * (int(codes.max()) + 1) + codes
@@ -94,7 +112,37 @@ def _reduce(
     out[ROWS] = grouped.size().astype("int64")
     for c in spreads:
         out[c] = grouped[c.removesuffix("_sd")].std(ddof=0)
-    return out.reset_index(drop=True)[columns]
+    return out.reset_index(drop=True)
+
+
+def compensated_window_means(episodes: pd.DataFrame, column: str) -> np.ndarray:
+    """One run's windowed means of an episodes ``column`` by compensated (Kahan) summation in
+    episode order, NaN skipped, as pandas' grouped mean sums a column that holds a NaN: the
+    numbers of a bundle reduced in a table where another run's column held one (module doc).
+    One value per window of :func:`windowed_episodes`."""
+    if episodes["run_id"].nunique() != 1:
+        raise ValueError("compensated_window_means takes the rows of one run")
+    rows = episodes.sort_values("episode", kind="stable")
+    index = rows["episode"].to_numpy(dtype=np.int64)
+    window = index // window_length(int(index.max()) + 1, EPISODE_WINDOWS)
+    values = rows[column].to_numpy(dtype=np.float64)
+    starts = np.flatnonzero(np.r_[True, window[1:] != window[:-1]])
+    sizes = np.diff(starts, append=len(values))
+    total, compensation = np.zeros(len(starts)), np.zeros(len(starts))
+    count = np.zeros(len(starts), dtype=np.int64)
+    for i in range(int(sizes.max())):
+        live = np.flatnonzero(sizes > i)
+        value = values[starts[live] + i]
+        real = ~np.isnan(value)
+        live, value = live[real], value[real]
+        y = value - compensation[live]
+        t = total[live] + y
+        c = t - total[live] - y
+        compensation[live] = np.where(np.isnan(c), 0.0, c)  # an infinite value: no compensation
+        total[live] = t
+        count[live] += 1
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, total / np.maximum(count, 1), np.nan)
 
 
 def windowed_episodes(episodes: pd.DataFrame) -> pd.DataFrame:
