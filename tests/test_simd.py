@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import subprocess
 import sys
 
@@ -17,6 +16,7 @@ from ugvbench.simd import (
     ABOVE_AVX2,
     NUMPY_ENV,
     TORCH_ENV,
+    X86,
     hold_dispatch,
     numpy_dispatch,
     torch_dispatch,
@@ -38,7 +38,6 @@ out += [torch.log_softmax(t, -1).numpy(), torch.softmax(t / 9, -1).numpy()]
 digest = hashlib.sha256(b"".join(a.tobytes() for a in out)).hexdigest()
 print(json.dumps({{"digest": digest, "numpy": numpy_dispatch(), "torch": torch_dispatch()}}))
 """
-X86 = platform.machine().lower() in ("x86_64", "amd64")
 
 
 def _probe(first: str, env: dict[str, str]) -> dict:

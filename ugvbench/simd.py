@@ -29,11 +29,14 @@ __all__ = [
     "ABOVE_AVX2",
     "NUMPY_ENV",
     "TORCH_ENV",
+    "X86",
     "hold_dispatch",
     "numpy_dispatch",
     "torch_dispatch",
 ]
 
+#: Whether this machine is x86-64, the only one whose targets are held.
+X86 = platform.machine().lower() in ("x86_64", "amd64")
 #: numpy 2.4's x86 dispatch targets above AVX2 (x86-64-v3).
 ABOVE_AVX2 = ("X86_V4", "AVX512_ICL", "AVX512_SPR")
 #: numpy's variable, read when numpy is imported.
@@ -49,8 +52,7 @@ def hold_dispatch() -> list[str]:
     if "numpy" not in sys.modules and NUMPY_ENV not in os.environ:
         os.environ[NUMPY_ENV] = " ".join(ABOVE_AVX2)
         held.append(NUMPY_ENV)
-    x86 = platform.machine().lower() in ("x86_64", "amd64")
-    if x86 and "torch" not in sys.modules and TORCH_ENV not in os.environ:
+    if X86 and "torch" not in sys.modules and TORCH_ENV not in os.environ:
         os.environ[TORCH_ENV] = "avx2"
         held.append(TORCH_ENV)
     return held

@@ -96,8 +96,8 @@ def _difference(
     table: str, new: pd.DataFrame, old: pd.DataFrame, raw: pd.DataFrame | None = None
 ) -> TableCheck:
     """``new`` against ``old`` (rows of one run at the bundle's resolution), wall clocks aside;
-    a float column of the episodes that differs is compared again as the compensated means of
-    the run's ``raw`` rows (module doc)."""
+    a float column that differs is compared again as the compensated means of the run's ``raw``
+    episodes, given for the episodes table only (module doc)."""
     columns = [c for c in bundle_columns(table) if c not in WALL_COLUMNS]
     new = new[columns].reset_index(drop=True)
     old = old[columns].reset_index(drop=True)
@@ -109,8 +109,8 @@ def _difference(
         if a.dtype.kind == "f" or b.dtype.kind == "f":
             x, y = a.to_numpy(np.float64), b.to_numpy(np.float64)
             same = _same(x, y)
-            summed = raw is not None and table == "episodes" and c in raw and not same.all()
-            if summed and _same(compensated_window_means(raw, c), y).all():
+            legacy = raw is not None and c in raw and not same.all()
+            if legacy and _same(compensated_window_means(raw, c), y).all():
                 compensated.append(c)
                 continue
             if not same.all():
@@ -122,13 +122,13 @@ def _difference(
         return TableCheck(table, False, "differs: " + "; ".join(differing))
     clocks = [c for c in WALL_COLUMNS if c in bundle_columns(table)]
     aside = f", {', '.join(clocks)} aside" if clocks else ""
-    summed = (
+    sums = (
         f"; {', '.join(compensated)} equal as compensated sums, as the bundle's table was reduced"
         if compensated
         else ""
     )
     return TableCheck(
-        table, True, f"equal at the bundle's resolution ({len(new)} rows{aside}){summed}"
+        table, True, f"equal at the bundle's resolution ({len(new)} rows{aside}){sums}"
     )
 
 
@@ -181,7 +181,9 @@ def _check_run(
             )
         else:
             theirs_rows = bundled[kind][bundled[kind]["run_id"] == run_id]
-            check = _difference(kind, new[kind], theirs_rows, raw[kind])
+            check = _difference(
+                kind, new[kind], theirs_rows, raw[kind] if kind == "episodes" else None
+            )
             if kind != "episodes":  # equal at the bundle's resolution, yet not the same file
                 check = TableCheck(
                     kind, False, f"sha256 differs from the original's; {check.detail}"
