@@ -10,6 +10,7 @@ from ugvbench.report.windows import (
     EPISODE_SPREADS,
     ROWS,
     compensated_window_means,
+    window_ids,
     window_length,
     windowed_episodes,
     windowed_updates,
@@ -37,6 +38,13 @@ def test_window_length_is_a_five_hundredth_or_one():
     assert window_length(14_873, 250) == 59
     assert window_length(499, 500) == window_length(999, 500) == 1
     assert window_length(0, 500) == 1
+
+
+def test_window_ids_cut_a_run_by_its_own_length_whatever_the_row_order():
+    ids = window_ids(np.arange(1_000)[::-1], 500)
+    assert ids[0] == 499 and ids[-1] == 0 and np.bincount(ids).tolist() == [2] * 500
+    assert window_ids(np.arange(1_001), 500)[-1] == 500  # the last window one row long
+    assert window_ids(np.arange(7), 500).tolist() == list(range(7))
 
 
 def test_episode_windows_are_means_of_consecutive_episodes_and_keep_the_tenths():

@@ -44,6 +44,7 @@ __all__ = [
     "UPDATE_WINDOWS",
     "WINDOWED",
     "compensated_window_means",
+    "window_ids",
     "window_length",
     "windowed_episodes",
     "windowed_updates",
@@ -68,6 +69,12 @@ def window_length(rows: int | np.ndarray, windows: int) -> int | np.ndarray:
     last one shorter)."""
     out = np.maximum(1, np.asarray(rows, dtype=np.int64) // windows)
     return int(out) if out.ndim == 0 else out
+
+
+def window_ids(index: np.ndarray, windows: int) -> np.ndarray:
+    """The window of each row of one run, from its ``index`` column (episode or gradient step):
+    ``index // window_length(max + 1, windows)``."""
+    return index // window_length(int(index.max()) + 1, windows)
 
 
 def _reduce(
@@ -95,14 +102,12 @@ def _reduce_run(
     """:func:`_reduce` of one run's rows."""
     labels = [c for c in LABELS if c in df.columns]
     values = [c for c in df.columns if c not in (*labels, *keys, index)]
-    index_values = df[index].to_numpy(dtype=np.int64)
-    step = window_length(int(index_values.max()) + 1, windows)
     # one int64 key per (keys, window), ordered so
     key = np.zeros(len(df), dtype=np.int64)
     for k in keys:
         codes = df[k].to_numpy(dtype=np.int64)
         key = key * (int(codes.max()) + 1) + codes
-    window = index_values // step
+    window = window_ids(df[index].to_numpy(dtype=np.int64), windows)
     key = key * (int(window.max()) + 1) + window
     grouped = df.groupby(key, sort=True)
     how = {c: "first" for c in (*labels, *keys) if c != index}
@@ -123,8 +128,7 @@ def compensated_window_means(episodes: pd.DataFrame, column: str) -> np.ndarray:
     if episodes["run_id"].nunique() != 1:
         raise ValueError("compensated_window_means takes the rows of one run")
     rows = episodes.sort_values("episode", kind="stable")
-    index = rows["episode"].to_numpy(dtype=np.int64)
-    window = index // window_length(int(index.max()) + 1, EPISODE_WINDOWS)
+    window = window_ids(rows["episode"].to_numpy(dtype=np.int64), EPISODE_WINDOWS)
     values = rows[column].to_numpy(dtype=np.float64)
     starts = np.flatnonzero(np.r_[True, window[1:] != window[:-1]])
     sizes = np.diff(starts, append=len(values))
