@@ -1,7 +1,14 @@
 """Beyond the paper: the GA-MADDPG fitness ablation's figure and claims rows."""
 
-from ugvbench.report.beyond import check_beyond, extra_ga_ablation
-from ugvbench.report.results import load_results
+import dataclasses
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from ugvbench.cli import app
+from ugvbench.experiment.spec import experiments_dir
+from ugvbench.report.beyond import check_beyond, extra_ga_ablation, frozen_genome_check
+from ugvbench.report.results import Results, load_results
 
 from .conftest import REFERENCES
 
@@ -35,3 +42,36 @@ def test_a_missing_controller_or_experiment_is_inconclusive_and_said(write_resul
     root = write_results("ga-ablation", {"ga-maddpg": 1.0}, seeds=2)
     nine, *_ = check_beyond(load_results(root, ["ga-ablation"]))
     assert str(nine.verdict) == "inconclusive" and "too few seeds: 2" in nine.reason
+
+
+def test_the_report_checks_the_frozen_genome_against_maddpg_bit_for_bit(tmp_path: Path):
+    # the smoke scale's minibatch of 16 lies below GA-MADDPG's batch_size_bounds (64, 1024),
+    # which clip its genome 0 (spread_population): there the frozen genome trains on 64 and
+    # the check says it differs; at 64 the two are one run
+    store, specs = str(tmp_path / "store"), []
+    for name in ("ga-ablation", "main-comparison"):
+        text = (
+            (experiments_dir() / f"{name}.toml")
+            .read_text()
+            .replace("batch_size = 16", "batch_size = 64")
+        )
+        specs.append(tmp_path / f"{name}.toml")
+        specs[-1].write_text(text)
+    for args in ([specs[0]], [specs[1], "-a", "maddpg", "-a", "zero"]):
+        cmd = ["run", *map(str, args), "--scale", "smoke", "--results", store]
+        r = CliRunner().invoke(app, cmd)
+        assert r.exit_code == 0, r.output
+    results = load_results(Path(store), ["ga-ablation", "main-comparison"])
+    said = frozen_genome_check(results)
+    assert said is not None and said.startswith("The frozen genome is MADDPG: its runs at seeds 0")
+    # one evaluation return changed in the last bit: said, as a defect
+    main = results.get("main-comparison")
+    evals = main.evals.copy()
+    row = evals.index[evals.algorithm == "maddpg"][0]
+    evals.loc[row, "return"] = float(evals.loc[row, "return"]) * (1 + 2**-52)
+    tampered = dataclasses.replace(main, tables={**main.tables, "evals": evals})
+    tampered_results = Results(results.root, {**results.experiments, "main-comparison": tampered})
+    said = frozen_genome_check(tampered_results)
+    assert said is not None and "differs from MADDPG at seeds 0" in said
+    # main-comparison alone (no ablation): nothing to say
+    assert frozen_genome_check(load_results(Path(store), ["main-comparison"])) is None

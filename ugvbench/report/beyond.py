@@ -13,6 +13,13 @@ and "above the frozen genome" (final evaluation returns, compared across variant
 
 from __future__ import annotations
 
+from dataclasses import fields
+from typing import Any
+
+import numpy as np
+
+from ugvbench.algos.registry import ALGORITHMS
+from ugvbench.experiment.store import LABELS
 from ugvbench.report.claims import (
     CheckResult,
     Claim,
@@ -42,7 +49,14 @@ from ugvbench.report.scores import final_scores, intervals, window_scores
 from ugvbench.report.sensitivity import extra_reward_sensitivity
 from ugvbench.report.style import SERIES, method_colour, method_label, new_figure, style_context
 
-__all__ = ["ABLATION", "BEYOND_CLAIMS", "BEYOND_FIGURES", "CONTROLLERS", "check_beyond"]
+__all__ = [
+    "ABLATION",
+    "BEYOND_CLAIMS",
+    "BEYOND_FIGURES",
+    "CONTROLLERS",
+    "check_beyond",
+    "frozen_genome_check",
+]
 
 ABLATION = "ga-ablation"
 #: The ablation's variants (the genome's controllers) and their labels, in the figure's order.
@@ -160,6 +174,74 @@ BEYOND_FIGURES = [
     ),
     FigureEntry("extra-ugv-scaling", "More UGVs", extra_ugv_scaling),
 ]
+
+
+def _same_run_but_the_method(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Whether two runs' configs are equal but for the method and the GA's own settings (the
+    overrides MADDPG's config does not have: the fitness, the population's cadence)."""
+    maddpg = {f.name for f in fields(ALGORITHMS["maddpg"].config)}
+
+    def rest(m: dict[str, Any]) -> dict[str, Any]:
+        cfg = dict(m["run_config"])
+        cfg.pop("algorithm", None)
+        cfg["algo_overrides"] = {
+            k: v for k, v in cfg.get("algo_overrides", {}).items() if k in maddpg
+        }
+        return cfg
+
+    return rest(a) == rest(b)
+
+
+def _tables_equal(a: Any, b: Any) -> bool:
+    """Two runs' rows equal in every column but the labels, in their stored order."""
+    columns = [c for c in a.columns if c not in LABELS]
+    if len(a) != len(b) or columns != [c for c in b.columns if c not in LABELS]:
+        return False
+    return all(
+        np.array_equal(a[c].to_numpy(), b[c].to_numpy(), equal_nan=a[c].dtype.kind == "f")
+        for c in columns
+    )
+
+
+def frozen_genome_check(results: Results) -> str | None:
+    """The frozen genome is MADDPG (docs/algorithms.md, GA-MADDPG): each frozen-genome run of
+    the ablation against main-comparison's MADDPG run of its seed, where both are stored at
+    one scale with configs equal but for the method; equal when their evaluations and final
+    paths are equal in every column but the labels and their policies' files have one sha256.
+    ``None`` when no such pair is stored."""
+    res, main = results.get(ABLATION), results.get("main-comparison")
+    if res is None or main is None or res.scale != main.scale:
+        return None
+    frozen = {m["seed"]: m for m in res.manifests if m["scenario"] == "frozen-genome"}
+    maddpg = {m["seed"]: m for m in main.manifests if m["algorithm"] == "maddpg"}
+    pairs = {
+        s: (frozen[s], maddpg[s])
+        for s in sorted(set(frozen) & set(maddpg))
+        if _same_run_but_the_method(frozen[s], maddpg[s])
+    }
+    if not pairs:
+        return None
+    differ = []
+    for seed, (f, m) in pairs.items():
+        same = all(
+            _tables_equal(t[t.run_id == f["run_id"]], u[u.run_id == m["run_id"]])
+            for t, u in ((res.evals, main.evals), (res.trajectories, main.trajectories))
+        )
+        sha = [x.get("files", {}).get("policies", {}).get("sha256") for x in (f, m)]
+        if not (same and sha[0] is not None and sha[0] == sha[1]):
+            differ.append(seed)
+    seeds = ", ".join(str(s) for s in pairs)
+    if not differ:
+        return (
+            f"The frozen genome is MADDPG: its runs at seeds {seeds} equal main-comparison's "
+            "MADDPG runs of those seeds bit for bit (evaluations and final paths in every "
+            "column, the policies' files by sha256)."
+        )
+    return (
+        f"The frozen genome differs from MADDPG at seeds {', '.join(map(str, differ))} of "
+        f"{seeds}: its runs should equal main-comparison's MADDPG runs of those seeds bit for "
+        "bit (docs/algorithms.md, GA-MADDPG); a defect to report."
+    )
 
 
 def check_beyond(results: Results) -> list[ClaimResult]:

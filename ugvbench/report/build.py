@@ -19,7 +19,7 @@ from pathlib import Path
 
 from ugvbench.experiment.run_files import atomic_write, check_writable
 from ugvbench.experiment.spec import experiment_names
-from ugvbench.report.beyond import BEYOND_FIGURES, check_beyond
+from ugvbench.report.beyond import BEYOND_FIGURES, check_beyond, frozen_genome_check
 from ugvbench.report.claims import VERDICT_RULE, ClaimResult, Verdict, check_claims
 from ugvbench.report.document import Bullets, Document, Heading, Image, Paragraph, Table
 from ugvbench.report.figures import FIGURES, MissingData
@@ -225,6 +225,12 @@ def _claims_blocks(
     return blocks
 
 
+def _frozen_blocks(results: Results) -> list[Paragraph]:
+    """The ablation's frozen genome checked against MADDPG, where both are stored."""
+    said = frozen_genome_check(results)
+    return [Paragraph(said)] if said else []
+
+
 def _sensitivity_blocks(
     results: Results, rows: list[Robustness]
 ) -> list[Heading | Paragraph | Table]:
@@ -418,6 +424,7 @@ def make_report(
             'experiments of issue 17 (docs/report.md, "Beyond the paper").'
         ),
         *_claims_blocks(report.beyond, rule=False),
+        *_frozen_blocks(results),
         *_sensitivity_blocks(results, report.sensitivity),
     )
     validation = results.get(VALIDATION)
