@@ -18,23 +18,29 @@ def made(tmp_path_factory: pytest.TempPathFactory):
     return make_report(BUNDLE, out, formats=("png",), jobs=1)
 
 
+PAPER = {"main-comparison", "generalisation-1", "generalisation-2", "mobile-vs-fixed-bs"}
+#: issue 17's experiments beyond the paper, in the same bundle
+BEYOND = {"ga-ablation", "reward-sensitivity", "ugv-scaling"}
+
+
 def test_the_bundle_is_committed_and_small():
     meta = read_bundle(BUNDLE)  # a bundle of this format, unedited
-    assert set(meta["experiments"]) <= {
-        "main-comparison",
-        "generalisation-1",
-        "generalisation-2",
-        "mobile-vs-fixed-bs",
-    }
+    assert set(meta["experiments"]) <= PAPER | BEYOND
     assert all(e["scale"] == "paper" for e in meta["experiments"].values())
+
     # what git holds of it: the bundle's files, the report's markdown and PNGs
-    files = [
-        BUNDLE / BUNDLE_FILE,
-        *(BUNDLE / f for n in meta["experiments"] for f in experiment_files(n)),
-    ]
-    files += [*(BUNDLE / "report").glob("*.png"), BUNDLE / "report" / "report.md"]
-    size = sum(p.stat().st_size for p in files)
-    assert size < 30e6, f"results/paper holds {size / 1e6:.1f} MB"
+    def size(names: set[str]) -> float:
+        return sum((BUNDLE / f).stat().st_size for n in names for f in experiment_files(n)) / 1e6
+
+    report = [*(BUNDLE / "report").glob("*.png"), BUNDLE / "report" / "report.md"]
+    extra = ((BUNDLE / BUNDLE_FILE).stat().st_size + sum(p.stat().st_size for p in report)) / 1e6
+    stored = set(meta["experiments"])
+    paper = size(stored & PAPER) + extra
+    assert paper < 30, f"results/paper holds {paper:.1f} MB of the paper's experiments"
+    # beyond the paper: about 0.1 MB a run, as the paper's (at most 0.3 MB a run)
+    runs = sum(int(meta["experiments"][n]["runs"]) for n in stored & BEYOND)
+    beyond = size(stored & BEYOND)
+    assert beyond <= 0.3 * runs, f"{beyond:.1f} MB for {runs} runs beyond the paper"
 
 
 def test_the_report_rebuilds_from_the_bundle(made):
