@@ -16,8 +16,6 @@ from __future__ import annotations
 from dataclasses import fields
 from typing import Any
 
-import numpy as np
-
 from ugvbench.algos.registry import ALGORITHMS
 from ugvbench.experiment.store import LABELS
 from ugvbench.report.claims import (
@@ -48,6 +46,7 @@ from ugvbench.report.scaling import SCALING_CLAIM, extra_ugv_scaling
 from ugvbench.report.scores import final_scores, intervals, window_scores
 from ugvbench.report.sensitivity import extra_reward_sensitivity
 from ugvbench.report.style import SERIES, method_colour, method_label, new_figure, style_context
+from ugvbench.report.verify import compare_rows
 
 __all__ = [
     "ABLATION",
@@ -192,22 +191,12 @@ def _same_run_but_the_method(a: dict[str, Any], b: dict[str, Any]) -> bool:
     return rest(a) == rest(b)
 
 
-def _tables_equal(a: Any, b: Any) -> bool:
-    """Two runs' rows equal in every column but the labels, in their stored order."""
-    columns = [c for c in a.columns if c not in LABELS]
-    if len(a) != len(b) or columns != [c for c in b.columns if c not in LABELS]:
-        return False
-    return all(
-        np.array_equal(a[c].to_numpy(), b[c].to_numpy(), equal_nan=a[c].dtype.kind == "f")
-        for c in columns
-    )
-
-
 def frozen_genome_check(results: Results) -> str | None:
     """The frozen genome is MADDPG (docs/algorithms.md, GA-MADDPG): each frozen-genome run of
     the ablation against main-comparison's MADDPG run of its seed, where both are stored at
     one scale with configs equal but for the method; equal when their evaluations and final
-    paths are equal in every column but the labels and their policies' files have one sha256.
+    paths are equal in every column but the labels (:func:`~ugvbench.report.verify.compare_rows`)
+    and their policies' files have one sha256.
     ``None`` when no such pair is stored."""
     res, main = results.get(ABLATION), results.get("main-comparison")
     if res is None or main is None or res.scale != main.scale:
@@ -224,8 +213,13 @@ def frozen_genome_check(results: Results) -> str | None:
     differ = []
     for seed, (f, m) in pairs.items():
         same = all(
-            _tables_equal(t[t.run_id == f["run_id"]], u[u.run_id == m["run_id"]])
-            for t, u in ((res.evals, main.evals), (res.trajectories, main.trajectories))
+            compare_rows(
+                table,
+                res.tables[table][res.tables[table].run_id == f["run_id"]],
+                main.tables[table][main.tables[table].run_id == m["run_id"]],
+                aside=LABELS,
+            ).equal
+            for table in ("evals", "trajectories")
         )
         sha = [x.get("files", {}).get("policies", {}).get("sha256") for x in (f, m)]
         if not (same and sha[0] is not None and sha[0] == sha[1]):
@@ -238,9 +232,9 @@ def frozen_genome_check(results: Results) -> str | None:
             "column, the policies' files by sha256)."
         )
     return (
-        f"The frozen genome differs from MADDPG at seeds {', '.join(map(str, differ))} of "
-        f"{seeds}: its runs should equal main-comparison's MADDPG runs of those seeds bit for "
-        "bit (docs/algorithms.md, GA-MADDPG); a defect to report."
+        f"The frozen genome differs from MADDPG at seeds {', '.join(map(str, differ))} (of "
+        f"seeds {seeds} compared): its runs should equal main-comparison's MADDPG runs of those "
+        "seeds bit for bit (docs/algorithms.md, GA-MADDPG); a defect to report."
     )
 
 

@@ -40,6 +40,7 @@ __all__ = [
     "RunCheck",
     "TableCheck",
     "Verification",
+    "compare_rows",
     "differences",
     "verify_bundle",
     "version_gaps",
@@ -92,13 +93,18 @@ def _same(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return (x == y) | (np.isnan(x) & np.isnan(y))
 
 
-def _difference(
-    table: str, new: pd.DataFrame, old: pd.DataFrame, raw: pd.DataFrame | None = None
+def compare_rows(
+    table: str,
+    new: pd.DataFrame,
+    old: pd.DataFrame,
+    raw: pd.DataFrame | None = None,
+    aside: Sequence[str] = (),
 ) -> TableCheck:
-    """``new`` against ``old`` (rows of one run at the bundle's resolution), wall clocks aside;
-    a float column that differs is compared again as the compensated means of the run's ``raw``
-    episodes, given for the episodes table only (module doc)."""
-    columns = [c for c in bundle_columns(table) if c not in WALL_COLUMNS]
+    """``new`` against ``old`` (rows of one run at the bundle's resolution), wall clocks and
+    the columns ``aside`` aside, NaN equal to NaN; a float column that differs is compared
+    again as the compensated means of the run's ``raw`` episodes, given for the episodes table
+    only (module doc)."""
+    columns = [c for c in bundle_columns(table) if c not in (*WALL_COLUMNS, *aside)]
     new = new[columns].reset_index(drop=True)
     old = old[columns].reset_index(drop=True)
     if new.shape != old.shape:
@@ -181,7 +187,7 @@ def _check_run(
             )
         else:
             theirs_rows = bundled[kind][bundled[kind]["run_id"] == run_id]
-            check = _difference(
+            check = compare_rows(
                 kind, new[kind], theirs_rows, raw[kind] if kind == "episodes" else None
             )
             if kind != "episodes":  # equal at the bundle's resolution, yet not the same file
