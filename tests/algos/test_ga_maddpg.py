@@ -311,3 +311,12 @@ def test_learning_beats_random() -> None:
     rand = random_return()
     print(f"ga-maddpg final return {learned:.2f}, random {rand:.2f}, {seconds:.1f} s")
     assert learned > rand + 10.0
+
+
+def test_a_config_gene_outside_its_bounds_is_refused_not_clipped():
+    # genome 0 is the config: a clip would train on another value than the config says
+    with pytest.raises(ValueError, match=r"batch_size: 16 lies outside batch_size_bounds"):
+        GAMADDPGConfig(batch_size=16)
+    config = GAMADDPGConfig(batch_size=16, batch_size_bounds=(8, 1024))
+    assert config.population[0][GENES.index("batch_size")] == 16
+    assert config.population[5][GENES.index("batch_size")] == 8  # halved, within the bounds

@@ -72,6 +72,9 @@ def test_bad_config_values_are_refused_naming_the_field(name, field, value, mess
 
 
 def test_config_values_keep_their_declared_types():
-    cfg = registry.make_config("ga-maddpg", tau=1, actor_lr_bounds=[1e-5, 1e-2])
+    cfg = registry.make_config(
+        "ga-maddpg", tau=1, tau_bounds=[1e-3, 1], actor_lr_bounds=[1e-5, 1e-2]
+    )
     assert cfg.tau == 1.0 and isinstance(cfg.tau, float)  # an int where a float is declared
+    assert cfg.tau_bounds == (1e-3, 1.0) and isinstance(cfg.tau_bounds[1], float)
     assert cfg.actor_lr_bounds == (1e-5, 1e-2)  # a TOML / JSON array where a tuple is

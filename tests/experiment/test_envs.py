@@ -27,7 +27,13 @@ from ugvbench.experiment.sweep import run_sweep
 
 SPREAD = "mpe2.simple_spread_v3"
 #: a cadence that takes gradient steps within a few episodes (recurrent batches count episodes)
-TINY = {"batch_size": 4, "learning_starts": 40, "update_every": 5, "update_population_rate": 2}
+TINY = {
+    "batch_size": 4,
+    "learning_starts": 40,
+    "update_every": 5,
+    "update_population_rate": 2,
+    "batch_size_bounds": (2, 1024),  # GA-MADDPG's config genes must lie within its bounds
+}
 
 
 def _cfg(method: str, **kw) -> RunConfig:

@@ -6,7 +6,6 @@ from pathlib import Path
 from typer.testing import CliRunner
 
 from ugvbench.cli import app
-from ugvbench.experiment.spec import experiments_dir
 from ugvbench.report.beyond import check_beyond, extra_ga_ablation, frozen_genome_check
 from ugvbench.report.results import Results, load_results
 
@@ -45,20 +44,10 @@ def test_a_missing_controller_or_experiment_is_inconclusive_and_said(write_resul
 
 
 def test_the_report_checks_the_frozen_genome_against_maddpg_bit_for_bit(tmp_path: Path):
-    # the smoke scale's minibatch of 16 lies below GA-MADDPG's batch_size_bounds (64, 1024),
-    # which clip its genome 0 (spread_population): there the frozen genome trains on 64 and
-    # the check says it differs; at 64 the two are one run
-    store, specs = str(tmp_path / "store"), []
-    for name in ("ga-ablation", "main-comparison"):
-        text = (
-            (experiments_dir() / f"{name}.toml")
-            .read_text()
-            .replace("batch_size = 16", "batch_size = 64")
-        )
-        specs.append(tmp_path / f"{name}.toml")
-        specs[-1].write_text(text)
-    for args in ([specs[0]], [specs[1], "-a", "maddpg", "-a", "zero"]):
-        cmd = ["run", *map(str, args), "--scale", "smoke", "--results", store]
+    # the smoke scale: its specs widen GA-MADDPG's batch_size_bounds to hold its minibatch
+    store = str(tmp_path / "store")
+    for args in (["ga-ablation"], ["main-comparison", "-a", "maddpg", "-a", "zero"]):
+        cmd = ["run", *args, "--scale", "smoke", "--results", store]
         r = CliRunner().invoke(app, cmd)
         assert r.exit_code == 0, r.output
     results = load_results(Path(store), ["ga-ablation", "main-comparison"])

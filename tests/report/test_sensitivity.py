@@ -95,3 +95,24 @@ def test_missing_settings_are_columns_and_one_seed_keeps_nothing(write_results, 
     kept = [(r.number, r.summary()) for r in made.sensitivity]
     assert kept == [(r.number, r.summary()) for r in robustness(results)]
     assert [n for n, _ in kept] == [1, 2, 3]
+
+
+def test_a_setting_that_lacks_some_of_the_study_s_runs_is_drawn_but_not_ranked(write_results):
+    write_results("main-comparison", ALL_TEN, seeds=3)
+    write_results("reward-sensitivity", FOUR, seeds=3, variants=["dist-half", "dist-double"])
+    # w_comm 0.5 holds GA-MADDPG alone, w_comm 2 MADDPG at 2 of 3 seeds
+    write_results("reward-sensitivity", {"ga-maddpg": 20.0}, seeds=3, variants=["comm-half"])
+    three = {m: v for m, v in FOUR.items() if m != "maddpg"}
+    write_results("reward-sensitivity", three, seeds=3, variants=["comm-double"])
+    root = write_results("reward-sensitivity", {"maddpg": 10.0}, seeds=2, variants=["comm-double"])
+    drawing = extra_reward_sensitivity(load_results(root, NAMES))
+    left, right = drawing.figure.axes[:2]
+    ticks = [t.get_text() for t in left.get_xticklabels()]
+    assert [t.endswith("(partial)") for t in ticks] == [False, True, True, False, False]
+    ga = next(line for line in left.get_lines() if line.get_label() == "GA-MADDPG")
+    assert list(ga.get_xdata()) == [0, 3, 4]  # alone at w_comm 0.5, it is not ranked first
+    assert "w_comm 0.5 (no MADDPG, R-MADDPG, RMAPPO)" in drawing.caption
+    assert "w_comm 2 (MADDPG 2 of 3 seeds)" in drawing.caption
+    # panel (b) still shows what each partial setting holds
+    labels = [t.get_text() for t in right.get_yticklabels()]
+    assert "w_comm 0.5: GA-MADDPG" in labels and "w_comm 0.5: MADDPG" not in labels

@@ -72,7 +72,8 @@ def spread_population(
     centre: tuple[float, ...], bounds: tuple[tuple[float, float], ...]
 ) -> tuple[tuple[float, ...], ...]:
     """:data:`SPREAD` applied to ``centre`` (in :data:`GENES` order), clipped to ``bounds``,
-    the batch size rounded."""
+    the batch size rounded. The centre itself (genome 0) must lie within the bounds, which
+    :class:`GAMADDPGConfig` checks; only the spread's other genomes are clipped."""
     low, high = np.array(bounds).T
     pop = np.clip(np.array(SPREAD) * np.array(centre), low, high)
     pop[:, GENES.index("batch_size")] = np.rint(pop[:, GENES.index("batch_size")])
@@ -118,6 +119,13 @@ class GAMADDPGConfig(MADDPGConfig):
             raise ValueError(f"batch_size_bounds: must be integers, got {(lo, hi)}")
         if self.population is None:
             centre = tuple(float(getattr(self, g)) for g in GENES)
+            for gene, value, (lo, hi) in zip(GENES, centre, self.bounds, strict=True):
+                if not lo <= value <= hi:  # genome 0 is the config: a clip would hide it
+                    raise ValueError(
+                        f"{gene}: {value:g} lies outside {gene}_bounds {(lo, hi)}, so genome 0 "
+                        f"would not be the config; set {gene} within them or widen "
+                        f"{gene}_bounds"
+                    )
             self.population = spread_population(centre, self.bounds)
         self.population = tuple(tuple(float(v) for v in g) for g in self.population)
         pop = np.array(self.population)

@@ -32,6 +32,7 @@ from ugvbench.report.claims import (
 from ugvbench.report.figures import Drawing, MissingData, intervals_panel, need
 from ugvbench.report.results import ExperimentResults, Results
 from ugvbench.report.scores import final_scores, intervals
+from ugvbench.report.stats import Interval
 from ugvbench.report.style import method_colour, method_label, new_figure, style_context
 
 __all__ = [
@@ -43,6 +44,7 @@ __all__ = [
     "expected_settings",
     "extra_reward_sensitivity",
     "flip_sentences",
+    "partial_settings",
     "robustness",
     "settings",
 ]
@@ -217,6 +219,26 @@ def flip_sentences(rows: list[Robustness]) -> list[str]:
     ]
 
 
+def partial_settings(
+    res: ExperimentResults, per_setting: dict[str, dict[str, Interval]]
+) -> dict[str, str]:
+    """The settings that lack a method of the study, or some of a method's seeds (the spec's
+    count, or the most stored where more), label -> what is missing. A rank among
+    the methods a setting happens to hold would mislead (a method alone ranks first)."""
+    want = max(res.expected_seeds or 0, res.seed_count())
+    out = {}
+    for label, ivs in per_setting.items():
+        lacking = [method_label(m) for m in res.expected_methods if m not in ivs]
+        short = [
+            f"{method_label(m)} {ivs[m].n} of {want} seeds"
+            for m in res.expected_methods
+            if m in ivs and ivs[m].n < want
+        ]
+        if lacking or short:
+            out[label] = "; ".join(([f"no {', '.join(lacking)}"] if lacking else []) + short)
+    return out
+
+
 def extra_reward_sensitivity(results: Results) -> Drawing:
     """(a) each method's rank by final evaluation return (IQM over seeds) per setting;
     (b) the final returns behind the ranks, IQM with 95% intervals, per setting."""
@@ -227,17 +249,19 @@ def extra_reward_sensitivity(results: Results) -> Drawing:
     methods = res.expected_methods
     per_setting = {k: intervals(final_scores(r.evals)) for k, r in found.items()}
     labels = list(found)
+    partial = partial_settings(res, per_setting)
     with style_context():
         fig = new_figure(
             figsize=(9.0, max(3.4, 1.4 + 0.18 * len(labels) * len(methods))), layout="constrained"
         )
         left, right = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.0, 1.3]})
-        rank = {  # per setting, 1 the highest IQM
+        rank = {  # per complete setting, 1 the highest IQM; a partial setting is not ranked
             k: {a: r + 1 for r, a in enumerate(sorted(ivs, key=lambda a: -ivs[a].estimate))}
             for k, ivs in per_setting.items()
+            if k not in partial
         }
         for m in methods:
-            xs = [x for x, k in enumerate(labels) if m in rank[k]]
+            xs = [x for x, k in enumerate(labels) if m in rank.get(k, {})]
             ranks = [rank[labels[x]][m] for x in xs]
             bold = m == "ga-maddpg"
             left.plot(
@@ -251,9 +275,15 @@ def extra_reward_sensitivity(results: Results) -> Drawing:
             )
         left.set_xticks(
             range(len(labels)),
-            [k.replace(", ", "\n").replace("both ", "both\n") for k in labels],
+            [
+                k.replace(", ", "\n").replace("both ", "both\n") + "\n(partial)" * (k in partial)
+                for k in labels
+            ],
             fontsize=7,
         )
+        for x, k in enumerate(labels):
+            if k in partial:
+                left.axvspan(x - 0.4, x + 0.4, color="0.9", zorder=0)
         left.set_yticks(range(1, len(methods) + 1))
         left.set_ylim(len(methods) + 0.5, 0.5)
         left.set_ylabel("rank by final return (1: highest)")
@@ -283,4 +313,10 @@ def extra_reward_sensitivity(results: Results) -> Drawing:
         "of different weights are on different scales. Seeds per point: "
         f"{'/'.join(map(str, seeds))}."
     )
+    if partial:
+        caption += (
+            " Not ranked, as they lack some of the study's runs (shaded in (a), drawn in (b)): "
+            + "; ".join(f"{k} ({why})" for k, why in partial.items())
+            + "."
+        )
     return Drawing(fig, caption)
