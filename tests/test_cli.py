@@ -22,6 +22,7 @@ def test_help_lists_the_existing_commands_only():
         "verify",
         "check-lock",
         "diagnose",
+        "probe",
     }
     res = CliRunner().invoke(app, ["--help"])
     assert res.exit_code == 0

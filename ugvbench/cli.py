@@ -401,6 +401,86 @@ def list_() -> None:
     console.print("scenarios: " + ", ".join(SCENARIOS))
 
 
+@app.command()
+def probe(
+    scenario: Annotated[
+        list[str], typer.Option(help="Scenario (repeat; default: all three of the paper).")
+    ] = [],  # noqa: B006 - typer reads the default
+    env: EnvOpt = [],  # noqa: B006
+    episodes: Annotated[int, typer.Option(help="Evaluation episodes per policy.")] = 64,
+    seed: Annotated[
+        int, typer.Option(help="Seed of the episodes (every policy meets the same).")
+    ] = 0,
+    markdown: Annotated[bool, typer.Option(help="Print Markdown tables (for the docs).")] = False,
+) -> None:
+    """Does the reward pose the task? The reference policies scored on the same episodes, and
+    the margin between the weakest navigator and the strongest policy that does not navigate
+    (SPEC 5; --env reward_version=1 for the first bundle's reward)."""
+    from ugvbench.env import SCENARIOS, ConfigError, scenario_config
+    from ugvbench.experiment.probe import probe_table, separation
+
+    names = scenario or list(SCENARIOS)
+    overrides = _parse_assignments(env, "--env")
+    if not 2 <= episodes <= 4096:
+        _fail(f"--episodes: must lie in [2, 4,096], got {episodes:,}")
+    try:
+        for name in names:
+            scenario_config(name, **overrides)
+    except ConfigError as err:
+        _fail(f"--{err}" if str(err).startswith("scenario:") else f"--env {err}")
+    with console.status(f"evaluating the reference policies on {episodes} episodes"):
+        table = probe_table(names, overrides, episodes, seed)
+    gaps = separation(table)
+    version = scenario_config(names[0], **overrides).reward_version
+    if markdown:
+        console.print(_probe_markdown(table, gaps), soft_wrap=True, markup=False)
+        return
+    out = Table(title=f"reference policies, reward version {version}, {episodes} episodes")
+    for col in ("scenario", "policy", "return [95% CI]", "comm", "targets", "final dist", "SIR dB"):
+        out.add_column(col)
+    for r in table.itertuples():
+        out.add_row(
+            r.scenario,
+            r.policy,
+            f"{r._4:.1f} [{r.return_low:.1f}, {r.return_high:.1f}]",
+            f"{r.comm_return:.1f}",
+            f"{r.targets_covered:.2f}",
+            f"{r.final_distance:.2f}",
+            f"{r.mean_sir_db:.1f}",
+        )
+    console.print(out)
+    for g in gaps.itertuples():
+        verdict = "separated" if g.margin > 0 else "[red]NOT separated[/]"
+        console.print(
+            f"{g.scenario}: weakest navigator {g.navigator} (low {g.navigator_low:.1f}) against "
+            f"{g.best_other} (high {g.other_high:.1f}): margin {g.margin:+.1f}, {verdict}"
+        )
+
+
+def _probe_markdown(table: Any, gaps: Any) -> str:
+    """The probe's tables in Markdown (docs/environment.md's calibration)."""
+    lines = [
+        "| scenario | policy | return [95% CI] | comm return | targets covered | final distance "
+        "| mean SIR (dB) | collisions | BS steps outside |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in table.to_dict("records"):
+        lines.append(
+            f"| {r['scenario']} | {r['policy']} | {r['return']:.1f} [{r['return_low']:.1f}, "
+            f"{r['return_high']:.1f}] | {r['comm_return']:.1f} | {r['targets_covered']:.2f} | "
+            f"{r['final_distance']:.2f} | {r['mean_sir_db']:.1f} | {r['collisions']:.1f} | "
+            f"{r['bs_outside']:.1f} |"
+        )
+    lines += ["", "| scenario | weakest navigator (low) | strongest other (high) | margin |"]
+    lines.append("| --- | --- | --- | --- |")
+    for g in gaps.to_dict("records"):
+        lines.append(
+            f"| {g['scenario']} | {g['navigator']} ({g['navigator_low']:.1f}) | "
+            f"{g['best_other']} ({g['other_high']:.1f}) | {g['margin']:+.1f} |"
+        )
+    return "\n".join(lines)
+
+
 #: Rows of the run matrix that ``plan`` prints (the totals count every run).
 PLAN_ROWS = 200
 

@@ -9,6 +9,7 @@ import torch
 
 from ugvbench.algos import registry
 from ugvbench.algos.base import RECORD_COLUMNS, CommNavLayout, EnvSpec
+from ugvbench.env import scenario_config
 
 from .learning import CadenceProbe
 
@@ -49,7 +50,9 @@ def test_actor_inputs_gather_and_pad_each_agents_observation():
 @pytest.mark.parametrize("name", sorted(registry.ALGORITHMS))
 def test_every_learner_reports_its_declared_hyperparameters(name):
     entry = registry.ALGORITHMS[name]
-    layout = CommNavLayout(n_ugvs=1, n_bs=1, n_targets=0, n_obstacles=0)  # (scripted reads it)
+    # (the CommNav-only policies read it, and the reward's probes its constants)
+    config = scenario_config("main", n_ugvs=1, n_targets=0, n_obstacles=0)
+    layout = CommNavLayout(n_ugvs=1, n_bs=1, n_targets=0, n_obstacles=0, config=config)
     spec = EnvSpec(obs_dims=(7, 7), discrete=entry.learner.discrete_actions, layout=layout)
     learner = registry.make_learner(name, spec, seed=0)
     assert list(learner.hyperparameters()) == list(entry.learner.hyperparameter_names)

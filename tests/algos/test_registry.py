@@ -21,7 +21,8 @@ PAPER_TEN = {
 
 
 def test_the_ten_methods_and_the_reference_policies_are_registered_under_their_names():
-    assert set(registry.ALGORITHMS) == PAPER_TEN | {"random", "zero", "scripted"}
+    refs = {"random", "zero", "scripted", "navigator-bs", "comm-seeker", "bs-away"}
+    assert set(registry.ALGORITHMS) == PAPER_TEN | refs
     for name, entry in registry.ALGORITHMS.items():
         assert entry.learner.name == name and entry.reference
 

@@ -1,7 +1,9 @@
 """Every method's short run at a fixed seed matches its stored tables.
 
-The stored runs (``tests/algos/regression/``) were made before the learner redesign (issue 11);
-a change to a method's results must be deliberate: regenerate them with
+The stored runs (``tests/algos/regression/``) are kept per reward version (SPEC 5): those of
+version 1 (``METHOD-TABLE.parquet``) were made before the learner redesign (issue 11) and still
+hold, so version 1 is the reward it was; version 2's (``METHOD-v2-TABLE.parquet``) since issue
+30. A change to a method's results must be deliberate: regenerate them with
 ``UGVBENCH_WRITE_REGRESSION=1 pytest tests/algos/test_regression.py`` and name the change and its
 reason in the CHANGELOG. The comparison allows float rounding (a reordered sum on another CPU),
 never a different computation. The final policy is checked through the final evaluation's
@@ -31,25 +33,38 @@ ADDED = {("mqmix", "updates"): ["epsilon", "utility"]}
 ADDED_TO_ALL = {"episodes": ["return_per_agent"], "evals": ["return_per_agent"]}
 
 
-def _short_run(method: str) -> RunConfig:
+def _short_run(method: str, version: int) -> RunConfig:
     """main-comparison's smoke settings for ``method``, 16 episodes, seed 1 (the random policy,
-    which the comparison does not hold, with MADDPG's run settings)."""
+    which the comparison does not hold, with MADDPG's run settings), under reward ``version``."""
     runs = plan_runs(load_spec("main-comparison"), "smoke", seeds=2, episodes=16)
     by = {(p.algorithm, p.seed): p.config for p in runs}
-    return by.get((method, 1)) or replace(by[("maddpg", 1)], algorithm=method, algo_overrides={})
+    cfg = by.get((method, 1)) or replace(by[("maddpg", 1)], algorithm=method, algo_overrides={})
+    return replace(cfg, env_overrides={**cfg.env_overrides, "reward_version": version})
 
 
-@pytest.mark.parametrize("method", sorted(ALGORITHMS))
-def test_a_short_run_matches_the_stored_one(method: str):
-    cfg = _short_run(method)
+def _stored(method: str, version: int, table: str) -> Path:
+    return STORED / (
+        f"{method}-{table}.parquet" if version == 1 else f"{method}-v2-{table}.parquet"
+    )
+
+
+#: (method, reward version): every method under version 2; those stored before it under 1
+CASES = [(m, 2) for m in sorted(ALGORITHMS)] + [
+    (m, 1) for m in sorted(ALGORITHMS) if _stored(m, 1, "evals").is_file()
+]
+
+
+@pytest.mark.parametrize(("method", "version"), CASES)
+def test_a_short_run_matches_the_stored_one(method: str, version: int):
+    cfg = _short_run(method, version)
     result = run(cfg)
     tables = {
         t: getattr(result, t).drop(columns=list(WALL_COLUMNS), errors="ignore") for t in TABLES
     }
-    if WRITE:
+    if WRITE and version == 2:  # version 1's tables are the first bundle's reward: kept
         STORED.mkdir(exist_ok=True)
         for t, df in tables.items():
-            df.to_parquet(STORED / f"{method}-{t}.parquet", index=False)
+            df.to_parquet(_stored(method, version, t), index=False)
         pytest.skip("stored anew")
     trains = ALGORITHMS[method].learner.trains
     assert len(tables["updates"]) > 0 or not trains, "the run must take gradient steps"
@@ -58,7 +73,7 @@ def test_a_short_run_matches_the_stored_one(method: str):
     planned = ALGORITHMS[method].learner.planned_updates(config, cfg.episodes, cfg.num_envs, 25)
     assert planned == tables["updates"]["update"].nunique()
     for t, df in tables.items():
-        stored = pd.read_parquet(STORED / f"{method}-{t}.parquet")
+        stored = pd.read_parquet(_stored(method, version, t))
         added = sorted(set(df.columns) - set(stored.columns))
         expected = [
             c

@@ -83,8 +83,8 @@ def test_observation_contents():
     np.testing.assert_allclose(bs[10:13], core.sir[0] / 10, rtol=1e-6)
 
 
-def _hand_built(fading: str = "none"):
-    cfg = scenario_config("main", fading=fading)
+def _hand_built(fading: str = "none", version: int = 2):
+    cfg = scenario_config("main", fading=fading, reward_version=version)
     core = CommNavCore(cfg, num_envs=1)
     ugvs = [[0.0, 0.5], [0.05, 0.5], [0.95, -0.2]]  # 0 and 1 touch; 2 is in the boundary band
     obstacles = [[-0.5, -0.5], [-0.42, -0.5], [0.6, 0.6], [-0.8, 0.8], [0.3, -0.6]]  # 0, 1 touch
@@ -95,12 +95,12 @@ def _hand_built(fading: str = "none"):
 
 
 def test_reward_terms_on_a_hand_built_state():
-    core, pos, _targets = _hand_built()
+    core, pos, _targets = _hand_built(version=1)
     # zero velocity: positions do not change during the first step, so terms are known
     _, reward, truncated, info = core.step(np.zeros((1, 4, 2)))
     np.testing.assert_allclose(core.pos, pos)
     sir = sir_db(pos[0, :3], mobile_bs=(0.0, 0.0))
-    comm = np.clip(sir, -10, 20).sum() / 10
+    comm = np.clip(sir, -10, 20).sum() / 10  # version 1: the clipped SIR, all weights 1
     distance = 0.5 + 0.3 + 0.0  # nearest UGV to each target
     collisions = 1  # UGV 0 - UGV 1; the touching obstacles do not count
     boundary = 10 * (0.95 - 0.9)
@@ -111,6 +111,33 @@ def test_reward_terms_on_a_hand_built_state():
     assert info.outside[0] == 0 and info.covered[0] == 1
     assert reward[0] == pytest.approx(comm - distance - collisions - boundary)
     assert not truncated
+
+
+def test_reward_version_2_on_a_hand_built_state():
+    """Version 2 (SPEC 5): 0.5 x the SIR's shortfall below 10 dB (clipped at 0 dB) per UGV,
+    the distance and collisions as in version 1, and the boundary term over the BS too."""
+    core, pos, _ = _hand_built(version=2)
+    sir = sir_db(pos[0, :3], mobile_bs=(0.0, 0.0))
+    _, reward, _, info = core.step(np.zeros((1, 4, 2)))
+    comm = 0.5 * (np.clip(sir, 0, 10) - 10).sum() / 10
+    assert info.comm[0] == pytest.approx(comm) and info.comm[0] <= 0
+    assert reward[0] == pytest.approx(comm - (0.5 + 0.3) - 1 - 10 * (0.95 - 0.9))
+    # a UGV with better SIR is never worse off; one at 10 dB or more loses nothing
+    cfg = core.config
+    q = cfg.comm_quality(np.array([-20.0, 0.0, 5.0, 10.0, 25.0]))
+    np.testing.assert_allclose(q, [-0.5, -0.5, -0.25, 0.0, 0.0])
+    # the mobile BS in the boundary band, then outside: penalised and counted apart
+    for bs, bound, out in (((0.95, 0.0), 0.5, 0), ((1.2, 0.0), np.exp(0.4), 1)):
+        moved = pos.copy()
+        moved[0, 3] = bs
+        core.set_state(moved, targets=_)
+        _, _, _, info = core.step(np.zeros((1, 4, 2)))
+        assert info.boundary[0] == pytest.approx(10 * (0.95 - 0.9) + bound)
+        assert info.bs_outside[0] == out and info.outside[0] == 0
+    v1, _, _ = _hand_built(version=1)
+    v1.set_state(moved, targets=_)
+    _, _, _, info = v1.step(np.zeros((1, 4, 2)))
+    assert info.boundary[0] == pytest.approx(10 * (0.95 - 0.9)) and info.bs_outside[0] == 1
 
 
 def test_boundary_penalty_is_simple_tags():
@@ -212,11 +239,15 @@ def _random_state(core: CommNavCore, seed: int) -> None:
     core.set_state(pos, vel, rng.uniform(-0.9, 0.9, (b, c.n_targets, 2)), fading)
 
 
-@pytest.mark.parametrize("scenario", ["main", "generalisation-1"])
-def test_step_equals_the_spec_written_out(scenario):
+@pytest.mark.parametrize(
+    ("scenario", "version"), [("main", 2), ("generalisation-1", 2), ("main", 1)]
+)
+def test_step_equals_the_spec_written_out(scenario, version):
     """Observations (one gather), SIR (max, gather, contraction) and the reward terms (one
-    segmented sum) against SPEC 4-5 and eq. 1 written out per environment."""
-    cfg = scenario_config(scenario)
+    segmented sum) against SPEC 4-5 and eq. 1 written out per environment, in both reward
+    versions: the boundary term over the UGVs (1) or every vehicle (2), the comm term the
+    clipped SIR (1) or its shortfall below the high clip (2)."""
+    cfg = scenario_config(scenario, reward_version=version)
     core = CommNavCore(cfg, num_envs=16)
     _random_state(core, 1)
     fading = core._fading.copy()
@@ -233,12 +264,13 @@ def test_step_equals_the_spec_written_out(scenario):
             p = mean[u] * fading[w, t, u]
             sir.append(10 * np.log10(p[s] / (p.sum() - p[s])))
         np.testing.assert_allclose(info.sir_db[w], sir, rtol=1e-12, atol=1e-12)
-        q = np.clip(info.sir_db[w], cfg.sir_clip_low_db, cfg.sir_clip_high_db) / cfg.sir_scale_db
+        q = np.clip(info.sir_db[w], cfg.sir_clip_low_db, cfg.sir_clip_high_db)
+        q = cfg.w_comm * (q - (cfg.sir_clip_high_db if version == 2 else 0)) / cfg.sir_scale_db
         d = np.linalg.norm(tg[:, None] - pos[None, :m], axis=-1).min(axis=1)
         pairs = [(i, j) for i in range(v) for j in range(i + 1, core.n_entities)]
         radii = core.physics.radii[cfg.n_targets :]
         n_coll = sum(np.linalg.norm(pos[i] - pos[j]) < radii[i] + radii[j] for i, j in pairs)
-        x = np.abs(pos[:m]).ravel()
+        x = np.abs(pos[: v if version == 2 else m]).ravel()
         bound = core.boundary_penalty(x).sum()
         assert info.comm[w] == pytest.approx(q.sum(), rel=1e-12)
         assert info.distance[w] == pytest.approx(d.sum(), rel=1e-12)
@@ -246,7 +278,9 @@ def test_step_equals_the_spec_written_out(scenario):
         assert info.collisions[w] == n_coll
         assert info.boundary[w] == pytest.approx(bound, rel=1e-12)
         assert info.outside[w] == (np.abs(pos[:m]) > cfg.arena_half).any(axis=-1).sum()
-        assert reward[w] == pytest.approx(q.sum() - d.sum() - n_coll - bound, rel=1e-12)
+        assert info.bs_outside[w] == (np.abs(pos[m:v]) > cfg.arena_half).any(axis=-1).sum()
+        want = q.sum() - cfg.w_dist * d.sum() - cfg.w_coll * n_coll - cfg.w_bound * bound
+        assert reward[w] == pytest.approx(want, rel=1e-12)
         for u in range(m):  # SPEC 4: own velocity, position, SIR / 10, then the others
             others = np.delete(np.concatenate([tg, pos]), cfg.n_targets + u, axis=0) - pos[u]
             want = np.concatenate([vel[u], pos[u], [info.sir_db[w, u] / 10], others.ravel()])

@@ -193,7 +193,8 @@ def test_plan_names_the_methods_not_measured(tmp_path: Path):
         ],
     )
     assert res.exit_code == 0, res.output
-    assert "not measured" in res.output and "bench train -a ga-maddpg" in res.output
+    out = " ".join(res.output.split())  # rich may wrap the line
+    assert "not measured" in out and "bench train -a " in out and "-a ga-maddpg" in out
 
 
 def test_a_bad_calibration_is_an_error_of_plan_not_a_traceback(tmp_path: Path):

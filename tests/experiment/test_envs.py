@@ -49,7 +49,9 @@ def _cfg(method: str, **kw) -> RunConfig:
     )
 
 
-@pytest.mark.parametrize("method", sorted(set(ALGORITHMS) - {"scripted"}))  # scripted: CommNav's
+@pytest.mark.parametrize(
+    "method", sorted(m for m, e in ALGORITHMS.items() if not e.learner.commnav_only)
+)
 def test_every_method_trains_on_simple_spread(method: str):
     result = run(_cfg(method))
     eps = result.episodes

@@ -45,7 +45,8 @@ def test_the_four_paper_experiments_and_the_validation_load_with_their_methods()
         "validation-spread",
     ]
     spread = load_spec("validation-spread")
-    assert set(spread.algorithms) == set(registry.ALGORITHMS) - {"zero", "scripted"}
+    commnav_only = {m for m, e in registry.ALGORITHMS.items() if e.learner.commnav_only}
+    assert set(spread.algorithms) == set(registry.ALGORITHMS) - {"zero"} - commnav_only
     assert spread.variants[0].scenario == "mpe2.simple_spread_v3" and not spread.paper_figures
     paper = plan_runs(spread, "paper")
     assert len(paper) == 33 and {r.config.episodes for r in paper} == {10_000}
@@ -53,7 +54,8 @@ def test_the_four_paper_experiments_and_the_validation_load_with_their_methods()
     assert by_method["mappo"] == {"discrete_actions": True}
     assert by_method["maddpg"]["actor_lr"] == 1e-2 and by_method["maddpg"]["gamma"] == 0.95
     main = load_spec("main-comparison")
-    references = {"zero", "random", "scripted"}  # in every comparison (issue 13)
+    # in every comparison (issue 13), and the reward's probes (issue 30)
+    references = {"zero", "random", "scripted", "navigator-bs", "comm-seeker", "bs-away"}
     assert set(main.algorithms) == PAPER_TEN | references
     assert main.variants[0].scenario == "main"
     five = {"ga-maddpg", "masac", "mad3pg", "maddpg", "r-maddpg"}
@@ -309,7 +311,8 @@ def test_the_run_matrix_is_bounded_before_it_is_built(tmp_path, monkeypatch):
         plan_runs(spec, "smoke", episodes=10**12)
     many = spec.model_copy(update={"algorithms": list(registry.ALGORITHMS)})
     monkeypatch.setattr("ugvbench.experiment.spec.RunConfig", None)  # nothing may be built
-    with pytest.raises(SpecError, match=r"13,000 runs .* more than 10,000"):
+    total = f"{len(registry.ALGORITHMS) * 1_000:,}"
+    with pytest.raises(SpecError, match=rf"{total} runs .* more than 10,000"):
         plan_runs(many, "smoke", seeds=1_000)
 
 

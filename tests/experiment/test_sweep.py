@@ -10,6 +10,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from ugvbench.algos.registry import ALGORITHMS
 from ugvbench.experiment.spec import load_spec, plan_runs
 from ugvbench.experiment.store import ExperimentStore, LockedError, StoreError
 from ugvbench.experiment.sweep import run_sweep
@@ -214,12 +215,15 @@ def test_an_unwritable_results_folder_is_named_before_any_run(tiny_spec, tmp_pat
 def test_all_ten_methods_and_the_references_run_main_comparison_at_smoke_scale(tmp_path):
     runs = plan_runs(load_spec("main-comparison"), "smoke")
     report = run_sweep(runs, tmp_path, workers=2)
-    assert not report.failed and len(report.completed) == 10 + 3
+    assert not report.failed and len(report.completed) == 10 + 6
     eps = pd.read_parquet(tmp_path / "main-comparison" / "episodes")
     assert eps.groupby("algorithm").size().to_dict() == {r.algorithm: 8 for r in runs}
     ups = pd.read_parquet(tmp_path / "main-comparison" / "updates")
-    learners = {r.algorithm for r in runs} - {"zero", "random", "scripted"}
+    learners = {r.algorithm for r in runs if ALGORITHMS[r.algorithm].learner.trains}
+    assert len(learners) == 10
     assert set(ups.algorithm) == learners  # every method took gradient steps, no reference did
+    # version 2's metrics: where the BS went, in every run's episodes (SPEC 6)
+    assert eps[["bs_outside", "bs_final_outside", "bs_final_ugv_distance"]].notna().all().all()
 
 
 def _dispatched(monkeypatch) -> list[str]:

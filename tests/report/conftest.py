@@ -229,6 +229,13 @@ SPREAD = {
     "mqmix": -30.0,
 }
 
-#: The reference policies' levels: scripted above every method, so that a claim that took it
-#: for a rival would fail.
-REFERENCES = {"zero": 0.0, "random": -35.0, "scripted": 30.0}
+#: The reference policies' levels: the navigators above every method, so that a claim that
+#: took one for a rival would fail.
+REFERENCES = {
+    "zero": 0.0,
+    "random": -35.0,
+    "scripted": 30.0,
+    "navigator-bs": 32.0,
+    "comm-seeker": -3.0,
+    "bs-away": -6.0,
+}

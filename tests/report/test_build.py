@@ -61,15 +61,15 @@ def test_every_figure_and_the_claims_from_synthetic_results(full_results, tmp_pa
     # also reaches their common level first (claim 2)
     assert verdicts == {n: "supported" for n in range(1, 9)}, verdicts
     # provenance: what it was made from
-    assert "| main-comparison | small | 39 |" in md and "ugvbench: 0.1.0" in md
+    assert "| main-comparison | small | 48 |" in md and "ugvbench: 0.1.0" in md
     lock = lock_provenance()  # the runs were written in this process, under this lock
     assert f"locked environments: requirements.lock sha256 {lock['sha256'][:12]}" in md
-    assert md.count("(198 runs)") == 1
+    assert md.count("(225 runs)") == 1
     runs = md.split("## Runs used")[1]
-    assert runs.count("| main-comparison | main |") == 39 and runs.count("| small") == 0
+    assert runs.count("| main-comparison | main |") == 48 and runs.count("| small") == 0
     assert (
         sum(line.startswith("| ") for line in runs.splitlines())
-        == 2 + 12 + 39 + 24 + 24 + 6 + 48 + 12 + 33
+        == 2 + 12 + 48 + 33 + 33 + 6 + 48 + 12 + 33
     )  # header, rule, runs
     # beyond the paper: the ablation's claims, the update fitness above the others
     beyond = md.split("## Beyond the paper")[1].split("## ")[0]
@@ -79,7 +79,7 @@ def test_every_figure_and_the_claims_from_synthetic_results(full_results, tmp_pa
     assert [c.number for c in made.beyond] == [9, 10, 11]
     # claims 1-3 keep their verdicts under every reward setting (the same levels in each)
     table = md.split("### Claims 1-3 under other reward weights")[1].split("\n## ")[0]
-    assert "| claim | both weights 1 | w_comm 0.5 | w_comm 2 | w_dist 0.5 | w_dist 2 |" in table
+    assert "| claim | SPEC 5's weights | w_comm 0.25 | w_comm 1 | w_dist 0.5 | w_dist 2 |" in table
     assert table.count("kept: supported in every setting") == 3, table
     assert "flips" not in made.summary()
     # the reference policies: context of the claims (never rivals: scripted is above all)
@@ -168,16 +168,21 @@ def test_the_lock_list_tells_matched_differing_and_unrecorded_runs():
 
 
 def test_cli_report_writes_the_readme_claims_block(full_results, tmp_path):
-    from ugvbench.report.build import README_BEGIN, README_END
+    from ugvbench.report.build import readme_markers
 
     readme = tmp_path / "README.md"
-    readme.write_text(f"# title\n\nbefore\n\n{README_BEGIN}\nold text\n{README_END}\n\nafter\n")
+    README_BEGIN, README_END = readme_markers(str(full_results))
+    other = "\n".join(readme_markers("results/other"))  # another bundle's block stays as it is
+    readme.write_text(
+        f"# title\n\nbefore\n\n{README_BEGIN}\nold text\n{README_END}\n\n{other}\nafter\n"
+    )
     runner = CliRunner()
     args = ["report", "main-comparison", "--results", str(full_results), "--format", "png"]
     r = runner.invoke(app, [*args, "--out", str(tmp_path / "r"), "--readme", str(readme)])
     assert r.exit_code == 0, r.output
     text = readme.read_text()
-    assert text.startswith("# title\n\nbefore\n\n") and text.endswith(f"{README_END}\n\nafter\n")
+    assert text.startswith("# title\n\nbefore\n\n") and text.endswith(f"\n\n{other}\nafter\n")
+    assert README_END in text and "(reward version 2)" in text
     assert "old text" not in text and "| 1 | main-comparison |" in text
     assert "**supported**" in text and "![Fig. 6 analogue" in text
     assert "Claims supported: 1, 2, 3, 4, 8; not supported: none; inconclusive: 5, 6, 7." in text

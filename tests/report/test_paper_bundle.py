@@ -1,5 +1,7 @@
-"""The committed paper-scale bundle (``results/paper``): the report rebuilds from it without
-training, it stays under 30 MB, and the README's claims block is what its report gives."""
+"""The committed paper-scale bundles (``results/paper-v1``, reward version 1, and
+``results/paper``, version 2, once its runs are made): the report rebuilds from each without
+training, each stays under 30 MB, and the README's claims block of each is what its report
+gives."""
 
 from pathlib import Path
 
@@ -9,13 +11,20 @@ from ugvbench.report.build import ALL_FIGURES, FIG6, make_report, readme_block
 from ugvbench.report.bundle import BUNDLE_FILE, experiment_files, read_bundle
 
 ROOT = Path(__file__).resolve().parents[2]
-BUNDLE = ROOT / "results" / "paper"
+#: the bundles, by the folder the README names; version 1 must be there, version 2 is made
+#: across sessions (the README says how far it is)
+BUNDLES = {"results/paper-v1": 1, "results/paper": 2}
+PRESENT = [name for name in BUNDLES if (ROOT / name / BUNDLE_FILE).is_file()]
 
 
-@pytest.fixture(scope="module")
-def made(tmp_path_factory: pytest.TempPathFactory):
+def test_the_version_1_bundle_is_committed():
+    assert "results/paper-v1" in PRESENT
+
+
+@pytest.fixture(scope="module", params=PRESENT)
+def made(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory):
     out = tmp_path_factory.mktemp("paper-report")
-    return make_report(BUNDLE, out, formats=("png",), jobs=1)
+    return request.param, make_report(ROOT / request.param, out, formats=("png",), jobs=1)
 
 
 PAPER = {"main-comparison", "generalisation-1", "generalisation-2", "mobile-vs-fixed-bs"}
@@ -23,20 +32,22 @@ PAPER = {"main-comparison", "generalisation-1", "generalisation-2", "mobile-vs-f
 BEYOND = {"ga-ablation", "reward-sensitivity", "ugv-scaling"}
 
 
-def test_the_bundle_is_committed_and_small():
-    meta = read_bundle(BUNDLE)  # a bundle of this format, unedited
+@pytest.mark.parametrize("name", PRESENT)
+def test_the_bundle_is_committed_and_small(name):
+    bundle = ROOT / name
+    meta = read_bundle(bundle)  # a bundle of this format, unedited
     assert set(meta["experiments"]) <= PAPER | BEYOND
     assert all(e["scale"] == "paper" for e in meta["experiments"].values())
 
     # what git holds of it: the bundle's files, the report's markdown and PNGs
     def size(names: set[str]) -> float:
-        return sum((BUNDLE / f).stat().st_size for n in names for f in experiment_files(n)) / 1e6
+        return sum((bundle / f).stat().st_size for n in names for f in experiment_files(n)) / 1e6
 
-    report = [*(BUNDLE / "report").glob("*.png"), BUNDLE / "report" / "report.md"]
-    extra = ((BUNDLE / BUNDLE_FILE).stat().st_size + sum(p.stat().st_size for p in report)) / 1e6
+    report = [*(bundle / "report").glob("*.png"), bundle / "report" / "report.md"]
+    extra = ((bundle / BUNDLE_FILE).stat().st_size + sum(p.stat().st_size for p in report)) / 1e6
     stored = set(meta["experiments"])
     paper = size(stored & PAPER) + extra
-    assert paper < 30, f"results/paper holds {paper:.1f} MB of the paper's experiments"
+    assert paper < 30, f"{name} holds {paper:.1f} MB of the paper's experiments"
     # beyond the paper: about 0.1 MB a run, as the paper's (at most 0.3 MB a run)
     runs = sum(int(meta["experiments"][n]["runs"]) for n in stored & BEYOND)
     beyond = size(stored & BEYOND)
@@ -44,20 +55,23 @@ def test_the_bundle_is_committed_and_small():
 
 
 def test_the_report_rebuilds_from_the_bundle(made):
+    name, made = made
     assert len(made.claims) == 8
+    assert made.reward_versions == str(BUNDLES[name])
     assert not any("drawing failed" in why for why in made.missing_figures.values())
-    stored = set(read_bundle(BUNDLE)["experiments"])
+    stored = set(read_bundle(ROOT / name)["experiments"])
     drawn = {f.stem for f in ALL_FIGURES} - set(made.missing_figures)
     assert "main-comparison" not in stored or {FIG6, "fig08-ugv-paths"} <= drawn
     assert "mobile-vs-fixed-bs" not in stored or "fig11-mobile-vs-fixed-bs" in drawn
 
 
 def test_the_readme_block_is_the_bundle_s_report(made):
-    block = readme_block(made, "results/paper", f"results/paper/report/{FIG6}.png")
+    name, made = made
+    block = readme_block(made, name, f"{name}/report/{FIG6}.png")
     readme = (ROOT / "README.md").read_text()
     assert block.strip() in readme, (
-        "README.md's claims block is not the report of results/paper; run "
-        "`ugvbench report --results results/paper --readme README.md`"
+        f"README.md's claims block is not the report of {name}; run "
+        f"`ugvbench report --results {name} --readme README.md`"
     )
     if FIG6 in made.figures:
-        assert (BUNDLE / "report" / f"{FIG6}.png").is_file()
+        assert (ROOT / name / "report" / f"{FIG6}.png").is_file()

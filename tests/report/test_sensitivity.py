@@ -15,7 +15,7 @@ from .conftest import ALL_TEN, write_synthetic
 #: The study's four: GA-MADDPG far above the others, MADDPG and R-MADDPG above RMAPPO.
 FOUR = {m: ALL_TEN[m] for m in ("ga-maddpg", "maddpg", "r-maddpg", "rmappo")}
 NAMES = ["main-comparison", "reward-sensitivity"]
-LABELS = ["both weights 1", "w_comm 0.5", "w_comm 2", "w_dist 0.5", "w_dist 2"]
+LABELS = ["SPEC 5's weights", "w_comm 0.25", "w_comm 1", "w_dist 0.5", "w_dist 2"]
 
 
 def test_every_setting_is_checked_with_the_study_s_methods_and_seeds(write_results):
@@ -25,7 +25,7 @@ def test_every_setting_is_checked_with_the_study_s_methods_and_seeds(write_resul
     found = settings(results)
     # main-comparison gives the setting of both weights at 1: the study's four, seeds 0-2
     assert list(found) == LABELS
-    assert set(found["both weights 1"].evals.algorithm) == set(FOUR)
+    assert set(found["SPEC 5's weights"].evals.algorithm) == set(FOUR)
     assert {n for r in found.values() for n in r.seeds().values()} == {3}
     one, _, three = robustness(results)
     assert one.summary() == "kept: supported in every setting", one
@@ -52,10 +52,10 @@ def test_a_verdict_that_flips_is_said_in_the_summary_and_the_readme(write_result
     assert best_other(results).startswith("The study's fourth method, RMAPPO, is the best")
     one = robustness(results)[0]
     assert one.flips
-    assert str(one.verdicts["w_comm 2"].verdict) == "not supported"
+    assert str(one.verdicts["w_comm 1"].verdict) == "not supported"
     assert str(one.verdicts["w_dist 0.5"].verdict) == "inconclusive"
     assert one.summary() == (
-        "flips: supported at both weights 1, w_comm 0.5, w_dist 2; not supported at w_comm 2; "
+        "flips: supported at SPEC 5's weights, w_comm 0.25, w_dist 2; not supported at w_comm 1; "
         "inconclusive at w_dist 0.5"
     )
     drawing = extra_reward_sensitivity(results)
@@ -66,7 +66,9 @@ def test_a_verdict_that_flips_is_said_in_the_summary_and_the_readme(write_result
     made = make_report(root, tmp_path / "report", NAMES, formats=("png",), jobs=1)
     assert "Claim 1's verdict flips with the reward weights" in made.summary()
     text = (tmp_path / "report" / "report.md").read_text()
-    assert "Claim 1's verdict flips" in text and "| claim | both weights 1 | w_comm 0.5 |" in text
+    assert (
+        "Claim 1's verdict flips" in text and "| claim | SPEC 5's weights | w_comm 0.25 |" in text
+    )
     assert "Claim 1's verdict flips" in readme_block(made, "results", "fig06.png")
 
 
@@ -79,10 +81,10 @@ def test_missing_settings_are_columns_and_one_seed_keeps_nothing(write_results, 
         baseline_gap(results)
     )
     one = robustness(results)[0]
-    assert list(one.verdicts) == LABELS and one.verdicts["w_comm 2"] is None
+    assert list(one.verdicts) == LABELS and one.verdicts["w_comm 1"] is None
     assert one.summary() == (
-        "kept: supported in the 1 of 5 settings stored; missing: both weights 1, w_comm 0.5, "
-        "w_comm 2, w_dist 2"
+        "kept: supported in the 1 of 5 settings stored; missing: SPEC 5's weights, w_comm 0.25, "
+        "w_comm 1, w_dist 2"
     )
     made = make_report(root, tmp_path / "report", NAMES, formats=("png",), jobs=1)
     table = (tmp_path / "report" / "report.md").read_text().split("under other reward")[1]
@@ -100,7 +102,7 @@ def test_missing_settings_are_columns_and_one_seed_keeps_nothing(write_results, 
 def test_a_setting_that_lacks_some_of_the_study_s_runs_is_drawn_but_not_ranked(write_results):
     write_results("main-comparison", ALL_TEN, seeds=3)
     write_results("reward-sensitivity", FOUR, seeds=3, variants=["dist-half", "dist-double"])
-    # w_comm 0.5 holds GA-MADDPG alone, w_comm 2 MADDPG at 2 of 3 seeds
+    # w_comm 0.25 holds GA-MADDPG alone, w_comm 1 MADDPG at 2 of 3 seeds
     write_results("reward-sensitivity", {"ga-maddpg": 20.0}, seeds=3, variants=["comm-half"])
     three = {m: v for m, v in FOUR.items() if m != "maddpg"}
     write_results("reward-sensitivity", three, seeds=3, variants=["comm-double"])
@@ -110,9 +112,9 @@ def test_a_setting_that_lacks_some_of_the_study_s_runs_is_drawn_but_not_ranked(w
     ticks = [t.get_text() for t in left.get_xticklabels()]
     assert [t.endswith("(partial)") for t in ticks] == [False, True, True, False, False]
     ga = next(line for line in left.get_lines() if line.get_label() == "GA-MADDPG")
-    assert list(ga.get_xdata()) == [0, 3, 4]  # alone at w_comm 0.5, it is not ranked first
-    assert "w_comm 0.5 (no MADDPG, R-MADDPG, RMAPPO)" in drawing.caption
-    assert "w_comm 2 (MADDPG 2 of 3 seeds)" in drawing.caption
+    assert list(ga.get_xdata()) == [0, 3, 4]  # alone at w_comm 0.25, it is not ranked first
+    assert "w_comm 0.25 (no MADDPG, R-MADDPG, RMAPPO)" in drawing.caption
+    assert "w_comm 1 (MADDPG 2 of 3 seeds)" in drawing.caption
     # panel (b) still shows what each partial setting holds
     labels = [t.get_text() for t in right.get_yticklabels()]
-    assert "w_comm 0.5: GA-MADDPG" in labels and "w_comm 0.5: MADDPG" not in labels
+    assert "w_comm 0.25: GA-MADDPG" in labels and "w_comm 0.25: MADDPG" not in labels

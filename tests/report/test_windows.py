@@ -50,7 +50,9 @@ def test_window_ids_cut_a_run_by_its_own_length_whatever_the_row_order():
 def test_episode_windows_are_means_of_consecutive_episodes_and_keep_the_tenths():
     ep = pd.concat([_episodes("b", 6_000, 1), _episodes("a", 1_000, 2)], ignore_index=True)
     w = windowed_episodes(ep)
-    assert list(w.columns) == [*TABLES["episodes"], ROWS, *EPISODE_SPREADS]
+    # the store's columns, those a run writes (no BS metrics: this is a version-1 run's)
+    stored = [c for c in TABLES["episodes"] if c in ep.columns]
+    assert list(w.columns) == [*stored, ROWS, *EPISODE_SPREADS]
     assert list(w.run_id.unique()) == ["a", "b"]  # sorted by run, then window
     b, raw = w[w.run_id == "b"], ep[ep.run_id == "b"]
     assert len(b) == 500 and set(b[ROWS]) == {12}

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from ugvbench.env import CommNavCore
+from ugvbench.env import CommNavConfig, CommNavCore
 
 __all__ = [
     "RECORD_COLUMNS",
@@ -60,6 +60,9 @@ class CommNavLayout:
     n_bs: int
     n_targets: int
     n_obstacles: int
+    #: the scenario's constants, for reference policies that plan with the radio map and the
+    #: reward (a site plan is public); learners never read it
+    config: CommNavConfig | None = None
 
     def ugv_parts(self, obs: np.ndarray) -> tuple[np.ndarray, ...]:
         """A UGV's observations (B, d) -> velocity (B, 2), position (B, 2), the targets
@@ -116,7 +119,7 @@ class EnvSpec:
             discrete=not c.continuous_actions,
             n_actions=5,
             max_steps=c.max_steps,
-            layout=CommNavLayout(c.n_ugvs, c.n_bs, c.n_targets, c.n_obstacles),
+            layout=CommNavLayout(c.n_ugvs, c.n_bs, c.n_targets, c.n_obstacles, c),
         )
 
 
@@ -129,6 +132,9 @@ class Learner(ABC):
     discrete_actions: ClassVar[bool] = False
     #: False for the reference policies, which act by a fixed rule and never update.
     trains: ClassVar[bool] = True
+    #: True for policies that read CommNav's observation layout (and, the reward's probes,
+    #: its constants): they act on no other environment.
+    commnav_only: ClassVar[bool] = False
     #: Config fields reported by :meth:`hyperparameters` (a controller may change them).
     hyperparameter_names: ClassVar[tuple[str, ...]] = ()
     #: Update-record columns beyond :data:`RECORD_COLUMNS`: name -> dtype.

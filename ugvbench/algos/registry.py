@@ -16,6 +16,14 @@ from ugvbench.algos.mappo import MAPPO, MAPPOConfig
 from ugvbench.algos.masac import MASAC, MASACConfig
 from ugvbench.algos.matd3 import MATD3, MATD3Config
 from ugvbench.algos.mqmix import MQMIX, MQMIXConfig
+from ugvbench.algos.probe_policies import (
+    BSAway,
+    BSAwayConfig,
+    CommSeeker,
+    CommSeekerConfig,
+    NavigatorBS,
+    NavigatorBSConfig,
+)
 from ugvbench.algos.r_maddpg import RMADDPG, RMADDPGConfig
 from ugvbench.algos.random_policy import RandomPolicy, RandomPolicyConfig
 from ugvbench.algos.rmappo import RMAPPO, RMAPPOConfig
@@ -81,6 +89,25 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
             "CommNav only: UGVs assigned to targets, PD steering; the BS follows the centroid",
             ScriptedNavigator,
             ScriptedNavigatorConfig,
+        ),
+        # reference policies that probe the reward (issue 30, SPEC 5)
+        AlgorithmEntry(
+            "navigator-bs",
+            "CommNav only: the scripted navigator, the BS steered to serve the UGVs",
+            NavigatorBS,
+            NavigatorBSConfig,
+        ),
+        AlgorithmEntry(
+            "comm-seeker",
+            "CommNav only: UGVs park at good-SIR spots, the BS inside the area; no target",
+            CommSeeker,
+            CommSeekerConfig,
+        ),
+        AlgorithmEntry(
+            "bs-away",
+            "CommNav only: the comm seeker with the BS at the area's edge or beyond",
+            BSAway,
+            BSAwayConfig,
         ),
     ]
 }

@@ -25,7 +25,13 @@ import numpy as np
 
 from ugvbench.algos.base import EnvSpec, FixedPolicy
 
-__all__ = ["ScriptedNavigator", "ScriptedNavigatorConfig", "ZeroPolicy", "ZeroPolicyConfig"]
+__all__ = [
+    "ScriptedNavigator",
+    "ScriptedNavigatorConfig",
+    "ZeroPolicy",
+    "ZeroPolicyConfig",
+    "best_assignment",
+]
 
 
 @dataclass
@@ -66,8 +72,14 @@ class ScriptedNavigatorConfig:
 def _assignment(ugvs: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """(B, M) index of each UGV's target (-1: none) minimising the summed distance, over
     ``ugvs`` (B, M, 2) and ``targets`` (B, K, 2); ties go to the first assignment listed."""
-    b, m, k = ugvs.shape[0], ugvs.shape[1], targets.shape[1]
-    cost = np.linalg.norm(ugvs[:, :, None] - targets[:, None], axis=-1)  # (B, M, K)
+    return best_assignment(np.linalg.norm(ugvs[:, :, None] - targets[:, None], axis=-1))
+
+
+def best_assignment(cost: np.ndarray) -> np.ndarray:
+    """(B, M) index of each UGV's goal (-1: none) minimising the summed ``cost`` (B, M, K) of
+    UGV i taking goal j, each goal taken once, by exhaustive search (exact for the handful of
+    vehicles here); ties go to the first assignment listed."""
+    b, m, k = cost.shape
     if m <= k:  # every UGV gets a target
         options = np.array(list(permutations(range(k), m)))  # (P, M): UGV i -> target
         total = cost[:, np.arange(m), options].sum(axis=-1)  # (B, P)
@@ -84,6 +96,7 @@ class ScriptedNavigator(FixedPolicy):
     """Assign UGVs to targets, steer there by PD control; see the module docstring."""
 
     name: ClassVar[str] = "scripted"
+    commnav_only: ClassVar[bool] = True
     config: ScriptedNavigatorConfig
 
     def __init__(self, spec: EnvSpec, config: ScriptedNavigatorConfig, seed: int) -> None:

@@ -19,11 +19,47 @@ from __future__ import annotations
 import math
 from typing import Any, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ugvbench.config_values import as_tuples
 
-__all__ = ["SCENARIOS", "CommNavConfig", "ConfigError", "fields_markdown", "scenario_config"]
+__all__ = [
+    "REWARD_DEFAULTS",
+    "REWARD_VERSION",
+    "SCENARIOS",
+    "CommNavConfig",
+    "ConfigError",
+    "fields_markdown",
+    "scenario_config",
+]
+
+#: The reward version a config gets when it names none (SPEC 5).
+REWARD_VERSION = 2
+#: The reward constants of each version (SPEC 5; docs/environment.md, "Reward versions"): a
+#: config takes its version's value for every one of these fields it does not set itself.
+#: Version 1 is the reward of the first paper-scale bundle (``results/paper-v1``); version 2
+#: makes reaching the targets the best thing to do, calibrated against the reference policies.
+REWARD_DEFAULTS: dict[int, dict[str, float]] = {
+    1: {
+        "w_comm": 1.0,
+        "w_dist": 1.0,
+        "w_coll": 1.0,
+        "w_bound": 1.0,
+        "sir_clip_low_db": -10.0,
+        "sir_clip_high_db": 20.0,
+        "sir_scale_db": 10.0,
+    },
+    2: {
+        "w_comm": 0.5,
+        "w_dist": 1.0,
+        "w_coll": 1.0,
+        "w_bound": 1.0,
+        "sir_clip_low_db": 0.0,
+        "sir_clip_high_db": 10.0,
+        "sir_scale_db": 10.0,
+    },
+}
 
 
 class ConfigError(ValueError):
@@ -135,17 +171,38 @@ class CommNavConfig(BaseModel):
     outage_db: float = _f(0.0, "[P 4.1]", "Outage threshold on SIR (dB).", ge=-100, le=100)
 
     # --- reward and metrics (SPEC 5, 6) -----------------------------------------------------
-    w_comm: float = _f(1.0, "[C]", "Weight of the communication term (eq. 6).", ge=-1e6, le=1e6)
+    reward_version: Literal[1, 2] = _f(
+        REWARD_VERSION,
+        "[C]",
+        "Reward version (SPEC 5): 1 is the first bundle's (UGVs alone bounded), 2 the default; "
+        "it sets the defaults of the weights and the SIR clip (REWARD_DEFAULTS).",
+    )
+    w_comm: float = _f(
+        0.5, "[C]", "Weight of the communication term (eq. 6); version 1: 1.", ge=-1e6, le=1e6
+    )
     w_dist: float = _f(1.0, "[C]", "Weight of the distance term (eq. 6-7).", ge=-1e6, le=1e6)
     w_coll: float = _f(1.0, "[C]", "Weight of the collision term (eq. 8).", ge=-1e6, le=1e6)
     w_bound: float = _f(1.0, "[C, M]", "Weight of simple_tag's boundary penalty.", ge=-1e6, le=1e6)
     sir_clip_low_db: float = _f(
-        -10.0, "[C]", "SIR clipped below at this value in q_u (dB).", ge=-100, le=100
+        0.0,
+        "[C, P 4.1]",
+        "SIR clipped below at this value in q_u (dB): the outage threshold; version 1: -10.",
+        ge=-100,
+        le=100,
     )
     sir_clip_high_db: float = _f(
-        20.0, "[C]", "SIR clipped above at this value in q_u (dB).", ge=-100, le=100
+        10.0,
+        "[C]",
+        "SIR clipped above at this value in q_u (dB): no gain beyond; version 1: 20.",
+        ge=-100,
+        le=100,
     )
-    sir_scale_db: float = _f(10.0, "[C]", "q_u = clip(SIR_dB) / sir_scale_db.", gt=0)
+    sir_scale_db: float = _f(
+        10.0,
+        "[C]",
+        "q_u = (clip(SIR_dB) - sir_clip_high_db) / sir_scale_db; version 1: clip(SIR_dB) / it.",
+        gt=0,
+    )
     boundary_start: float = _f(
         0.9, "[M]", "Boundary penalty starts past this |coordinate|.", ge=0, le=1_000
     )
@@ -165,6 +222,32 @@ class CommNavConfig(BaseModel):
     def n_cells(self) -> int:
         """Cells (sectors) over all sites: 21 in the paper."""
         return self.n_sites * len(self.sector_boresights_deg)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _version_defaults(cls, values: Any) -> Any:
+        """The reward constants a config does not set are its version's (REWARD_DEFAULTS)."""
+        if not isinstance(values, dict):
+            return values
+        version = values.get("reward_version", REWARD_VERSION)
+        defaults = REWARD_DEFAULTS.get(version) if isinstance(version, int) else None
+        if defaults is None:  # not a version: the field's own check names it
+            return values
+        return {**defaults, **values}
+
+    def comm_quality(self, sir_db: np.ndarray) -> np.ndarray:
+        """Each UGV's weighted comm term ``w_comm * q_u`` (SPEC 5, eq. 6) from its SIR in dB
+        (the core computes the same in place): ``clip(SIR_dB, low, high) / sir_scale_db`` in
+        version 1, the shortfall ``(clip(SIR_dB, low, high) - high) / sir_scale_db`` in 2."""
+        q = np.clip(sir_db, self.sir_clip_low_db, self.sir_clip_high_db)
+        if self.reward_version >= 2 and self.radio:
+            q = q - self.sir_clip_high_db
+        return (self.w_comm / self.sir_scale_db) * q
+
+    @property
+    def bounded_vehicles(self) -> int:
+        """Vehicles under the boundary term: the UGVs (version 1), every vehicle (2)."""
+        return self.n_ugvs if self.reward_version == 1 else self.n_vehicles
 
     @model_validator(mode="after")
     def _check_geometry(self) -> CommNavConfig:

@@ -10,7 +10,8 @@ One step (SPEC 1-5, paper eq. 1-8):
 2. each UGV's SIR from the radio model (:mod:`ugvbench.env.radio`) with this step's fading;
 3. the team reward of SPEC 5, given to every agent,
    ``r = w_comm sum_u q_u - w_dist sum_k min_u |p_u - target_k| - w_coll n_coll
-   - w_bound sum_u bound(p_u)``;
+   - w_bound sum_v bound(p_v)`` over the bounded vehicles (the UGVs in reward version 1, every
+   vehicle in version 2);
 4. observations (SPEC 4) and the per-step metrics of :class:`StepInfo`.
 
 Every point of the world relative to every vehicle (and its length) is computed once per state
@@ -55,9 +56,11 @@ class StepInfo:
     comm: np.ndarray  #: communication term w_comm * sum_u q_u (eq. 6)
     distance: np.ndarray  #: sum over targets of the nearest UGV's distance (eq. 7)
     collisions: np.ndarray  #: pairs in contact that involve a vehicle (eq. 8's count)
-    boundary: np.ndarray  #: sum over UGVs of simple_tag's boundary penalty
+    boundary: np.ndarray  #: the boundary term: simple_tag's penalty over the bounded vehicles
     outside: np.ndarray  #: UGVs outside the arena
     covered: np.ndarray  #: targets within cover_radius of a UGV
+    bs_outside: np.ndarray  #: mobile BSs outside the arena
+    bs_ugv_distance: np.ndarray  #: mean distance from the mobile BSs to the UGVs (NaN: no BS)
 
 
 class CommNavCore:
@@ -176,9 +179,13 @@ class CommNavCore:
         )
         # The per-environment sums of the reward and the metrics are one reduction: each term
         # is written into its rows of ``_terms`` (terms, B), then summed by segment.
-        segments = {"q": m, "nearest": k, "covered": k, "collisions": v * n, "boundary": 2 * m}
-        segments["outside"] = m
+        # the boundary penalty is computed for every vehicle; the reward sums the bounded ones
+        # (SPEC 5: the UGVs in reward version 1, every vehicle in version 2)
+        w = c.n_bs
+        segments = {"q": m, "nearest": k, "covered": k, "collisions": v * n}
+        segments |= {"boundary": 2 * m, "bs_boundary": 2 * w, "outside": m, "bs_outside": w}
         segments = {name: size for name, size in segments.items() if size}
+        self._bs_bounded = c.bounded_vehicles > m
         bounds = np.cumsum([0, *segments.values()]).tolist()
         self._terms = np.zeros((bounds[-1], b))
         self._segment_starts = np.array(bounds[:-1], dtype=np.intp)
@@ -189,8 +196,10 @@ class CommNavCore:
         self._covered = self._terms[rows["covered"]].T if k else None
         self._contacts = self._terms[rows["collisions"]].T.reshape(b, v, n)
         self._boundary_terms = self._terms[rows["boundary"].start : bounds[-1]]  # and outside
-        self._bound = self._terms[rows["boundary"]].T  # (B, 2M)
-        self._outside = self._terms[rows["outside"]].T  # (B, M)
+        last = rows["bs_boundary"].stop if w else rows["boundary"].stop
+        self._bound = self._terms[rows["boundary"].start : last].T  # (B, 2V): UGVs, then BSs
+        outside_rows = slice(rows["outside"].start, bounds[-1])
+        self._outside = self._terms[outside_rows].T  # (B, V)
         self._contact: np.ndarray | None = None  # this state's contact forces, for the next step
         self.t = 0
         self._fading: np.ndarray | None = None
@@ -377,8 +386,9 @@ class CommNavCore:
                 np.minimum(self._nearest, self._dist[:, u, :k], out=self._nearest)
             np.less(self._nearest, c.cover_radius, out=self._covered)
         np.less(self._dist, self.physics.pair_rsum, out=self._contacts)  # eq. 8's pairs
-        x = np.abs(self.pos[:, :m].reshape(self.num_envs, -1))  # (B, 2M): |coordinates|
-        if x.max() < c.boundary_start:  # the common case: every UGV well inside
+        v = self.n_vehicles
+        x = np.abs(self.pos[:, :v].reshape(self.num_envs, -1))  # (B, 2V): |coordinates|
+        if x.max() < c.boundary_start:  # the common case: every vehicle well inside
             self._boundary_terms.fill(0.0)
         else:
             out = x > c.arena_half
@@ -386,7 +396,10 @@ class CommNavCore:
             np.logical_or(out[:, 0::2], out[:, 1::2], out=self._outside)
         sums = np.add.reduceat(self._terms, self._segment_starts, axis=0)
         seg = self._segment
-        comm = (c.w_comm / c.sir_scale_db) * sums[seg["q"]]
+        q = sums[seg["q"]]
+        if c.reward_version >= 2 and c.radio:  # the shortfall below the high clip (SPEC 5)
+            q = q - m * c.sir_clip_high_db
+        comm = (c.w_comm / c.sir_scale_db) * q
         if k:
             distance = sums[seg["nearest"]]
             covered = sums[seg["covered"]].astype(np.int64)
@@ -396,8 +409,18 @@ class CommNavCore:
         collisions = sums[seg["collisions"]].astype(np.int64)
         boundary = sums[seg["boundary"]]
         outside = sums[seg["outside"]].astype(np.int64)
+        if self.n_bs:
+            bs_outside = sums[seg["bs_outside"]].astype(np.int64)
+            if self._bs_bounded:
+                boundary = boundary + sums[seg["bs_boundary"]]
+            bs_ugvs = self._dist[:, m : self.n_vehicles, k : k + m].mean(axis=(1, 2))
+        else:
+            bs_outside = np.zeros(self.num_envs, dtype=np.int64)
+            bs_ugvs = np.full(self.num_envs, np.nan)
         reward = comm - c.w_dist * distance - c.w_coll * collisions - c.w_bound * boundary
-        info = StepInfo(self.sir, comm, distance, collisions, boundary, outside, covered)
+        info = StepInfo(
+            self.sir, comm, distance, collisions, boundary, outside, covered, bs_outside, bs_ugvs
+        )
         return reward, info
 
     def boundary_penalty(

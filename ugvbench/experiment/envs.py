@@ -27,7 +27,7 @@ import pandas as pd
 
 from ugvbench.algos.base import EnvSpec
 from ugvbench.env import CommNavCore, ConfigError, EpisodeAccumulator, scenario_config
-from ugvbench.env.metrics import EPISODE_METRICS
+from ugvbench.env.metrics import EPISODE_METRICS_V1
 from ugvbench.env.pz_batch import PettingZooBatch, PettingZooError, is_pettingzoo_scenario
 
 __all__ = [
@@ -102,7 +102,8 @@ class CommNavRunEnv:
 
     def accumulator(self, num_envs: int) -> EpisodeAccumulator:
         """SPEC 6's episode metrics."""
-        return EpisodeAccumulator(num_envs, self.env_config.outage_db)
+        c = self.env_config
+        return EpisodeAccumulator(num_envs, c.outage_db, bs_metrics=c.reward_version >= 2)
 
     def paths(self, num_envs: int, keep: int, step: int) -> pd.DataFrame:
         """The vehicles of the first ``keep`` environments at ``step`` (UGVs with their SIR,
@@ -168,7 +169,7 @@ class PettingZooAccumulator:
     def result(self) -> dict[str, np.ndarray]:
         """Metric -> (B,)."""
         assert self.per_agent is not None, "no step recorded"
-        out = {k: np.full(len(self.returns), np.nan) for k in EPISODE_METRICS}
+        out = {k: np.full(len(self.returns), np.nan) for k in EPISODE_METRICS_V1}
         return {**out, "return": self.returns, "return_per_agent": self.per_agent.mean(axis=-1)}
 
 

@@ -411,7 +411,15 @@ def ignored_overrides(spec: ExperimentSpec, scale: str) -> dict[str, list[str]]:
 
 
 def run_id(payload: dict[str, Any]) -> str:
-    """The content id: a hash of the canonical JSON of everything a run depends on."""
+    """The content id: a hash of the canonical JSON of everything a run depends on.
+
+    A version-1 environment (``reward_version`` 1, SPEC 5) is hashed without that field, as
+    every environment was before reward versions existed: the runs of the first paper bundle
+    keep their ids, and made again they are found and verified under them.
+    """
+    env = payload.get("env")
+    if isinstance(env, dict) and env.get("reward_version") == 1:
+        payload = {**payload, "env": {k: v for k, v in env.items() if k != "reward_version"}}
     blob = json.dumps(payload, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 

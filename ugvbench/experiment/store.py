@@ -62,7 +62,7 @@ import torch
 
 from ugvbench import __version__
 from ugvbench.algos import registry
-from ugvbench.env.metrics import EPISODE_METRICS
+from ugvbench.env.metrics import BS_METRICS, EPISODE_METRICS
 from ugvbench.experiment.run_files import (
     StoreError,
     WriteError,
@@ -142,6 +142,10 @@ TABLES: dict[str, list[str]] = {
 BUNDLE_FILE = "bundle.json"
 #: Columns a stored file may lack (a learner added after it was written declares them).
 LEARNER_COLUMNS = frozenset(HYPERPARAMETERS) | frozenset(RECORD_EXTRAS)
+#: Metrics a run records only where its environment has them (reward version 2 on): a run
+#: without them writes no such column, so a version-1 run's files are the bytes they were
+#: before the metrics existed; reading adds them as missing values.
+RUN_OPTIONAL = frozenset(BS_METRICS)
 
 
 def is_bundle(root: Path) -> bool:
@@ -204,6 +208,7 @@ def conform(df: pd.DataFrame, table: str, labels: dict[str, Any]) -> pd.DataFram
     out = df.copy()
     for k, v in labels.items():
         out[k] = v
+    columns = [c for c in columns if c in out or c not in RUN_OPTIONAL]
     for c in columns:
         if c not in out:
             out[c] = np.nan
@@ -563,7 +568,7 @@ def _check_columns(path: Path, table: str, df: pd.DataFrame) -> pd.DataFrame:
             learner = registry.ALGORITHMS[name].learner
             own |= {*learner_columns(learner, "hyperparameter_names")}
             own |= {*learner_columns(learner, "record_columns")}
-    optional = LEARNER_COLUMNS - own
+    optional = (LEARNER_COLUMNS - own) | RUN_OPTIONAL
     lacking = [c for c in columns if c not in df.columns and c not in optional]
     if list(df.columns) != present or lacking:
         raise StoreError(
@@ -595,6 +600,35 @@ _FIELD_TYPES = {
     "algorithm": str,
     "seed": int,
 }
+
+
+def reward_version(m: dict[str, Any]) -> int | None:
+    """The reward version (SPEC 5) of a complete CommNav run's manifest: 1 where it names
+    none (made before reward versions existed); None for another environment's run."""
+    env = (m.get("resolved") or {}).get("env") if isinstance(m.get("resolved"), dict) else None
+    if not isinstance(env, dict) or "n_ugvs" not in env:
+        return None
+    version = env.get("reward_version", 1)
+    return version if isinstance(version, int) else None
+
+
+def with_reward_version(m: dict[str, Any]) -> dict[str, Any]:
+    """``m`` as a version-1 run made today records itself: a CommNav manifest written before
+    reward versions existed gets ``reward_version`` 1 in its resolved environment and in its
+    run config's environment overrides (where a version-1 spec puts it). Others unchanged."""
+    if reward_version(m) != 1 or "reward_version" in m["resolved"]["env"]:
+        return m
+
+    def run(cfg: Any) -> Any:
+        if not isinstance(cfg, dict) or not isinstance(cfg.get("env_overrides"), dict):
+            return cfg
+        return {**cfg, "env_overrides": {"reward_version": 1, **cfg["env_overrides"]}}
+
+    resolved = dict(m["resolved"])
+    resolved["env"] = {**resolved["env"], "reward_version": 1}
+    if "run" in resolved:
+        resolved["run"] = run(resolved["run"])
+    return {**m, "resolved": resolved, "run_config": run(m.get("run_config"))}
 
 
 def manifest_problem(m: dict[str, Any]) -> str:

@@ -17,8 +17,12 @@ from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from ugvbench.experiment.run_files import atomic_write, check_writable
 from ugvbench.experiment.spec import experiment_names
+from ugvbench.experiment.store import reward_version
+from ugvbench.report.behaviour import behaviour
 from ugvbench.report.beyond import BEYOND_FIGURES, check_beyond, frozen_genome_check
 from ugvbench.report.claims import VERDICT_RULE, ClaimResult, Verdict, check_claims
 from ugvbench.report.document import Bullets, Document, Heading, Image, Paragraph, Table
@@ -29,6 +33,7 @@ from ugvbench.report.results import (
     Results,
     check_results_root,
     load_results,
+    trains,
 )
 from ugvbench.report.scores import final_scores, intervals
 from ugvbench.report.sensitivity import (
@@ -78,6 +83,8 @@ class ReportOutput:
     beyond: list[ClaimResult] = field(default_factory=list)
     #: claims 1-3 under every reward setting (:mod:`ugvbench.report.sensitivity`)
     sensitivity: list[Robustness] = field(default_factory=list)
+    #: the reward versions (SPEC 5) of the runs read, e.g. "2" or "1 (3 runs), 2 (5 runs)"
+    reward_versions: str = "-"
 
     def summary(self) -> str:
         """The verdict counts of the paper's claims, and any verdict that flips with the
@@ -116,6 +123,7 @@ def _made_from(results: Results) -> list[Table | Bullets | Paragraph]:
                 str(res.budget()) if res.available else "-",
                 str(len(res.failed)),
                 others or "-",
+                _reward_versions(res.manifests),
             ]
         )
     table = Table(
@@ -128,6 +136,7 @@ def _made_from(results: Results) -> list[Table | Bullets | Paragraph]:
             "episodes per run",
             "failed runs",
             "other scales (not used)",
+            "reward version",
         ],
         rows,
     )
@@ -159,6 +168,19 @@ def _made_from(results: Results) -> list[Table | Bullets | Paragraph]:
         table,
         versions,
     ]
+
+
+def _reward_versions(manifests: list[dict]) -> str:
+    """The reward versions (SPEC 5) of the runs, e.g. ``2`` or ``1 (3 runs), 2 (5 runs)``;
+    ``-`` for runs of other environments or none."""
+    counts: dict[int, int] = {}
+    for m in manifests:
+        v = reward_version(m)
+        if v is not None:
+            counts[v] = counts.get(v, 0) + 1
+    if len(counts) <= 1:
+        return ", ".join(str(v) for v in counts) or "-"
+    return ", ".join(f"{v} ({n} run{'s' * (n != 1)})" for v, n in sorted(counts.items()))
 
 
 def _locks(manifests: list[dict]) -> str:
@@ -247,7 +269,7 @@ def _sensitivity_blocks(
     ]
     gap = baseline_gap(results)
     if gap:
-        notes.append(f"No setting of both weights at 1: {gap}.")
+        notes.append(f"No setting of SPEC 5's weights: {gap}.")
     fourth = best_other(results)
     if fourth:
         notes.append(fourth)
@@ -328,6 +350,76 @@ def _validation_blocks(res: ExperimentResults) -> list[Heading | Paragraph | Tab
     ]
 
 
+#: The experiments whose methods' behaviour the report tabulates beside the claims.
+BEHAVIOUR_EXPERIMENTS = (
+    "main-comparison",
+    "generalisation-1",
+    "generalisation-2",
+    "mobile-vs-fixed-bs",
+)
+
+
+def _behaviour_blocks(results: Results) -> list[Heading | Paragraph | Table]:
+    """Per comparison (and variant): every method's final return beside what it does, so
+    that a reader sees whether a winner solves the task (issue 30)."""
+    blocks: list[Heading | Paragraph | Table] = []
+    for name in BEHAVIOUR_EXPERIMENTS:
+        res = results.get(name)
+        if res is None or res.evals.empty:
+            continue
+        for variant in sorted(set(res.evals["scenario"])):
+            rows = behaviour(res, variant)
+            if not rows:
+                continue
+            label = (
+                name
+                if variant == name or res.evals["scenario"].nunique() == 1
+                else (f"{name} ({variant})")
+            )
+            sources = sorted({b.bs_from for b in rows} - {"-"})
+            blocks += [
+                Heading(f"What the policies do: {label}", 3),
+                Table(
+                    [
+                        "method",
+                        "final return, IQM [95% CI]",
+                        "comm return",
+                        "targets covered",
+                        "final distance",
+                        "BS ends outside",
+                        "BS-UGV distance (km)",
+                    ],
+                    [
+                        [
+                            method_label(b.method) + ("" if trains(b.method) else " (reference)"),
+                            _ci(b.score),
+                            f"{b.comm_return:.1f}",
+                            f"{b.targets_covered:.2f}"
+                            + (f" of {b.n_targets}" if b.n_targets is not None else ""),
+                            f"{b.final_distance:.2f}",
+                            "-" if np.isnan(b.bs_outside) else f"{100 * b.bs_outside:.0f}%",
+                            "-" if np.isnan(b.bs_ugv_distance) else f"{b.bs_ugv_distance:.2f}",
+                        ]
+                        for b in rows
+                    ],
+                ),
+                Paragraph(
+                    "Means over the runs' final evaluation round; the BS's end is read from "
+                    + (
+                        "the evaluations (every episode)"
+                        if sources == ["evaluations"]
+                        else "the final-evaluation paths (the episodes each run kept)"
+                        if sources == ["paths"]
+                        else "the evaluations where recorded (reward version 2), else the paths"
+                    )
+                    + ". Reference policies never train: zero stands still, random acts "
+                    "uniformly, scripted and navigator + BS reach the targets, comm seeker and "
+                    "BS away do not (they probe the reward, docs/environment.md)."
+                ),
+            ]
+    return blocks
+
+
 def _references_blocks(results: Results) -> list[Paragraph | Bullets]:
     """The reference policies' final evaluation return and final distance per experiment:
     the context of the claims (how far each method is from doing nothing and from a
@@ -395,6 +487,9 @@ def make_report(
     names = _report_experiments(experiments)
     results = load_results(Path(results_dir), names, scale, verify=verify)
     report = ReportOutput(out=out, missing=results.missing())
+    report.reward_versions = _reward_versions(
+        [m for res in results.experiments.values() for m in res.manifests]
+    )
 
     doc = Document()
     doc.add(Heading("ugvbench report: GA-MADDPG and nine baselines, reproduced", 1))
@@ -416,6 +511,7 @@ def make_report(
         *_claims_blocks(report.claims),
     )
     doc.add(*_references_blocks(results))
+    doc.add(*_behaviour_blocks(results))
     report.beyond = check_beyond(results)
     doc.add(
         Heading("Beyond the paper"),
@@ -531,13 +627,27 @@ README_BEGIN = "<!-- paper-claims:begin (written by `ugvbench report --readme`; 
 README_END = "<!-- paper-claims:end -->"
 
 
+def readme_markers(results: str) -> tuple[str, str]:
+    """The lines that open and close the README block of the results at ``results``: those of
+    :data:`README_BEGIN` and :data:`README_END`, naming the folder (one block per bundle)."""
+    name = results.replace("--", "-").rstrip("/")
+    return README_BEGIN.replace(":begin", f":begin {name}"), README_END.replace(
+        ":end", f":end {name}"
+    )
+
+
 def readme_block(made: ReportOutput, results: str, figure: str) -> str:
-    """The README's claims block: the claims table of a report (claim, the paper says, what
-    the results give with their 95% intervals, verdict), what it was read from and what is
-    missing, and the image ``figure`` (a link, Fig. 6)."""
+    """The README's claims block of the results at ``results``: the claims table of a report
+    (claim, the paper says, what the results give with their 95% intervals, verdict), the
+    reward version, what it was read from and what is missing, and the image ``figure`` (a
+    link, Fig. 6)."""
+    begin, end = readme_markers(results)
     doc = Document()
     doc.add(
-        Paragraph(f"Read from `ugvbench report --results {results}`. {made.summary()}"),
+        Paragraph(
+            f"Read from `ugvbench report --results {results}` (reward version "
+            f"{made.reward_versions}). {made.summary()}"
+        ),
         Paragraph(VERDICT_RULE),
         Table(
             ["#", "experiment", "the paper says", "we measured (IQM [95% interval])", "verdict"],
@@ -555,17 +665,20 @@ def readme_block(made: ReportOutput, results: str, figure: str) -> str:
     if FIG6 in made.figures:
         caption = f"Fig. 6 of the report of {results}."
         doc.add(Image("Fig. 6 analogue: the return of every method", figure, caption))
-    return f"{README_BEGIN}\n{doc.to_markdown()}{README_END}\n"
+    return f"{begin}\n{doc.to_markdown()}{end}\n"
 
 
 def write_readme_block(path: Path, block: str) -> None:
-    """Replace the block between :data:`README_BEGIN` and :data:`README_END` in ``path``."""
+    """Replace the block of ``block``'s own markers (its first and last lines, from
+    :func:`readme_markers`) in ``path``."""
+    lines = block.strip().splitlines()
+    begin, end = lines[0], lines[-1]
     text = Path(path).read_text()
-    start, end = text.find(README_BEGIN), text.find(README_END)
-    if start < 0 or end < start:
+    start, stop = text.find(begin), text.find(end)
+    if start < 0 or stop < start:
         raise ValueError(
-            f"{path}: no claims block to replace; add the two lines {README_BEGIN!r} and "
-            f"{README_END!r} where the claims table belongs"
+            f"{path}: no claims block to replace; add the two lines {begin!r} and "
+            f"{end!r} where the claims table belongs"
         )
-    new = text[:start] + block.removesuffix("\n") + text[end + len(README_END) :]
+    new = text[:start] + block.removesuffix("\n") + text[stop + len(end) :]
     atomic_write(Path(path), lambda p: p.write_text(new))

@@ -45,6 +45,7 @@ from ugvbench.experiment.run_files import (
 from ugvbench.experiment.spec import SCALES, valid_name
 from ugvbench.experiment.store import (
     BUNDLE_FILE,
+    RUN_OPTIONAL,
     TABLES,
     git_commit,
     is_bundle,
@@ -252,11 +253,15 @@ def read_bundle_experiment(root: Path, name: str) -> BundleExperiment | None:
             df = pd.read_parquet(io.BytesIO(_read_file(path, files[table])))
         except (OSError, pa.ArrowException) as err:
             raise StoreError(f"{path}: unreadable table ({err}); export it again") from None
-        if list(df.columns) != bundle_columns(table) or len(df) != files[table].get("rows"):
+        columns = bundle_columns(table)
+        # a bundle exported before some metrics existed lacks their columns (RUN_OPTIONAL)
+        present = [c for c in columns if c in df.columns or c not in RUN_OPTIONAL]
+        if list(df.columns) != present or len(df) != files[table].get("rows"):
             raise StoreError(
                 f"{path}: not the bundle's {table} table (columns or rows are not what "
                 f"{BUNDLE_FILE} records); export the bundle again"
             )
+        df = df.reindex(columns=columns) if len(present) < len(columns) else df
         _check_labels(path, df, by_id)
         tables[table] = df
     other = doc.get("other_scales")

@@ -110,7 +110,14 @@ def _method_curves(
 
 
 #: Line styles of the reference policies (horizontal or vertical lines, never bands).
-REFERENCE_STYLES = {"zero": "--", "random": ":", "scripted": "-."}
+REFERENCE_STYLES = {
+    "zero": "--",
+    "random": ":",
+    "scripted": "-.",
+    "navigator-bs": (0, (5, 1)),
+    "comm-seeker": (0, (3, 1, 1, 1, 1, 1)),
+    "bs-away": (0, (1, 2)),
+}
 
 
 def reference_levels(res: ExperimentResults, scores: pd.DataFrame) -> dict[str, float]:
@@ -445,6 +452,16 @@ class _Row:
     intervals: dict[str, Interval]
     improvement: dict[str, Interval]
     references: dict[str, float] = field(default_factory=dict)
+    #: each method's targets covered at the end (mean over its final evaluations), of how many
+    targets: dict[str, float] = field(default_factory=dict)
+    n_targets: int | None = None
+
+    def tick(self, method: str) -> str:
+        """A method's label, with the targets it covers where known: does it solve the task?"""
+        if method not in self.targets:
+            return method_label(method)
+        of = f"/{self.n_targets}" if self.n_targets is not None else ""
+        return f"{method_label(method)}: {self.targets[method]:.1f}{of} targets"
 
 
 def intervals_panel(
@@ -479,7 +496,19 @@ def _final_rows(exps: Sequence[ExperimentResults]) -> list[_Row]:
             if m != "ga-maddpg" and base.size
         }
         refs = reference_levels(res, every)
-        rows.append(_Row(res.name, "final evaluation return", intervals(scores), pois, refs))
+        covered = final_scores(res.evals, "targets_covered").groupby("algorithm", observed=True)
+        targets = {str(m): float(g["score"].mean()) for m, g in covered}
+        rows.append(
+            _Row(
+                res.name,
+                "final evaluation return",
+                intervals(scores),
+                pois,
+                refs,
+                targets,
+                _targets_of(res),
+            )
+        )
     common = set.intersection(*(set(t.algorithm) for t in per_task))
     one_scale = len({res.scale for res in exps}) == 1  # never pool different budgets
     if len(per_task) > 1 and len(common) > 1 and one_scale:
@@ -504,6 +533,14 @@ def _final_rows(exps: Sequence[ExperimentResults]) -> list[_Row]:
     return rows
 
 
+def _targets_of(res: ExperimentResults) -> int | None:
+    """The number of targets of an experiment's scenario (from its runs' resolved config)."""
+    found = {(m.get("resolved") or {}).get("env", {}).get("n_targets") for m in res.manifests} - {
+        None
+    }
+    return int(found.pop()) if len(found) == 1 else None
+
+
 def extra_final_performance(results: Results) -> Drawing:
     """Final evaluation return: IQM with 95% intervals, and P(GA-MADDPG > baseline), per
     environment and aggregated over the environments (stratified bootstrap)."""
@@ -518,7 +555,7 @@ def extra_final_performance(results: Results) -> Drawing:
         for k, row in enumerate(rows):
             left, right = axes[k]
             names = sorted(row.intervals, key=lambda m: row.intervals[m].estimate)
-            intervals_panel(left, row.intervals, names)
+            intervals_panel(left, row.intervals, names, label=row.tick)
             _reference_lines(left, row.references, vertical=True)
             left.set_xlabel(f"{row.xlabel} (IQM, 95% CI)")
             left.set_title(f"({panel_label(2 * k)}) {row.title}")
@@ -549,7 +586,8 @@ def extra_final_performance(results: Results) -> Drawing:
     )
     refs = (
         " Vertical lines: the reference policies (which never train), at the IQM of their "
-        "final evaluation return; they are left out of the pooled row."
+        "final evaluation return; they are left out of the pooled row (the report's tables "
+        "'What the policies do' give their targets)."
         if any(row.references for row in rows)
         else ""
     )
@@ -558,7 +596,8 @@ def extra_final_performance(results: Results) -> Drawing:
         "seeds of the mean return of the last evaluation round (deterministic policies, shared "
         "evaluation seeds), with a seeded 95% percentile bootstrap interval; right, the "
         "probability that a GA-MADDPG run scores above a run of each baseline, with its "
-        f"bootstrap interval (0.5: no difference).{aggregate}{refs} Seeds per method: "
+        "bootstrap interval (0.5: no difference). Beside each method: the targets its final "
+        f"evaluations cover on average, of the scenario's.{aggregate}{refs} Seeds per method: "
         f"{'/'.join(map(str, n))}."
     )
     return Drawing(fig, caption)

@@ -69,6 +69,11 @@ _SITE_HUES = ("#8c510a", "#0072B2", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", 
 
 
 # --- data ------------------------------------------------------------------------------------
+#: The radio map's default colour scale (dB): the range the map spans between outage-deep cells
+#: and the sites (version 1's reward clip); the reward's own clip does not change the figure.
+SIR_RANGE_DB = (-10.0, 20.0)
+
+
 def _config(config: CommNavConfig | None) -> CommNavConfig:
     return scenario_config("main") if config is None else config
 
@@ -186,8 +191,9 @@ def plot_radio_map(
 
     One panel per mobile BS position in ``bs_positions`` (T, 2) or (T, W, 2), by default 12
     positions from the start (the centre) to (0.6, -0.6), as the paper's panels (a)-(l). Red
-    is good and blue poor communication on a shared colour scale ``clim`` (dB; by default the
-    reward's SIR clip range, -10 to 20 dB); a dashed line marks the outage threshold. Fixed
+    is good and blue poor communication on a shared colour scale ``clim`` (dB; by default
+    :data:`SIR_RANGE_DB`, -10 to 20 dB, whatever the reward's clip); a dashed line marks the
+    outage threshold. Fixed
     sites are stars, the mobile BS a brown circle with its path so far; the UGVs (blue),
     obstacles (black) and targets (red) of ``reset(seed)`` are drawn with their true radii.
     """
@@ -204,7 +210,7 @@ def plot_radio_map(
             f"bs_positions: expected shape (T, 2) or (T, {cfg.n_bs}, 2), "
             f"got {np.shape(bs_positions)}"
         )
-    lo, hi = (cfg.sir_clip_low_db, cfg.sir_clip_high_db) if clim is None else clim
+    lo, hi = SIR_RANGE_DB if clim is None else clim
     layout = scenario_layout(cfg, seed)
     fixed = RadioModel(cfg).fixed_sites
     maps = [sir_grid(bs, n, cfg) for bs in path]

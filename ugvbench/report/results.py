@@ -12,7 +12,6 @@ schema, an unreadable manifest or table of a complete run, or a table of foreign
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -21,6 +20,7 @@ from typing import Any
 import pandas as pd
 
 from ugvbench.algos import registry
+from ugvbench.config_values import as_tuples
 from ugvbench.env import CommNavConfig
 from ugvbench.experiment.spec import (
     SCALES,
@@ -28,8 +28,9 @@ from ugvbench.experiment.spec import (
     SpecError,
     experiment_names,
     load_spec,
+    valid_name,
 )
-from ugvbench.experiment.store import TABLES, ExperimentStore, StoreError
+from ugvbench.experiment.store import TABLES, ExperimentStore, StoreError, reward_version
 from ugvbench.report.bundle import (
     BundleExperiment,
     is_bundle,
@@ -74,6 +75,8 @@ class ExperimentResults:
     other_scales: dict[str, int] = field(default_factory=dict)
     expected_seeds: int | None = None
     superseded: list[dict[str, Any]] = field(default_factory=list)
+    #: each variant's environment overrides, as its spec gives them
+    variant_envs: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @property
     def available(self) -> bool:
@@ -167,7 +170,9 @@ class ExperimentResults:
         """The resolved environment config a run was trained on (from its manifest)."""
         for m in self.manifests:
             if m["run_id"] == run_id:
-                return CommNavConfig.model_validate_json(json.dumps(m["resolved"]["env"]))
+                env = {k: as_tuples(v) for k, v in m["resolved"]["env"].items()}
+                env.setdefault("reward_version", reward_version(m))  # 1: made before versions
+                return CommNavConfig(**env)
         raise KeyError(f"run {run_id} is not a complete run of {self.name}")
 
     def budget(self) -> int:
@@ -271,8 +276,13 @@ class Results:
         return [line for r in self.experiments.values() for line in r.missing()]
 
 
-def _expected(name: str) -> ExperimentSpec | None:
+def _expected(name: str, root: Path | None = None) -> ExperimentSpec | None:
+    """The spec of experiment ``name``: the one a bundle at ``root`` carries in its
+    ``experiments/`` folder (the specs it was made from: results/paper-v1), else the project's."""
+    own = Path(root) / "experiments" / f"{name}.toml" if root is not None else None
     try:
+        if own is not None and valid_name(name) and is_bundle(Path(root)) and own.is_file():
+            return load_spec(str(own))
         return load_spec(name)
     except SpecError:
         return None  # a stored experiment without a spec file here: expect what is stored
@@ -315,9 +325,10 @@ def load_experiment(
 ) -> ExperimentResults:
     """One experiment's complete runs at ``scale`` (by default the largest scale stored);
     ``verify``: hash each table against its manifest (a bundle's files are always hashed)."""
-    spec = _expected(name)
+    spec = _expected(name, root)
     methods = list(spec.algorithms) if spec else []
     variants = [v.name for v in spec.variants] if spec else []
+    envs = {v.name: dict(v.env) for v in spec.variants} if spec else {}
     loaded = (
         _from_bundle(root, name, scale)
         if is_bundle(root)
@@ -329,7 +340,7 @@ def load_experiment(
             f"choose from {experiment_names()}"
         )
     if loaded is None:
-        return ExperimentResults(name, scale, _empty(), [], methods, variants)
+        return ExperimentResults(name, scale, _empty(), [], methods, variants, variant_envs=envs)
     if not variants:  # no spec: expect what is stored
         variants = sorted({m["scenario"] for m in loaded.runs})
         methods = sorted({m["algorithm"] for m in loaded.runs})
@@ -345,6 +356,7 @@ def load_experiment(
         other_scales=loaded.other_scales,
         expected_seeds=spec.scales[chosen].seeds if spec and chosen in SCALES else None,
         superseded=loaded.superseded,
+        variant_envs=envs,
     )
 
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from ugvbench.experiment.spec import SpecError, load_spec
+from ugvbench.env.config import REWARD_DEFAULTS, REWARD_VERSION
 from ugvbench.report.claims import (
     CLAIM3_LOSERS,
     CLAIMS,
@@ -50,7 +50,7 @@ __all__ = [
 ]
 
 SENSITIVITY = "reward-sensitivity"
-#: The setting of both weights at 1: main-comparison's runs of the study's methods.
+#: The setting of SPEC 5's weights: main-comparison's runs of the study's methods.
 BASELINE = "main-comparison"
 #: The claims whose verdicts the study tests (the main comparison's orders).
 TESTED = (1, 2, 3)
@@ -59,24 +59,26 @@ LEADERS = ("ga-maddpg", "maddpg", "r-maddpg")
 
 
 def _weights(envs: list[dict[str, Any]]) -> str:
-    """The reward weights of environment configs that differ from SPEC 5's 1, e.g.
-    ``w_comm 0.5``; ``both weights 1`` when none does (distinct values joined with ``/``)."""
+    """The reward weights of environment overrides that differ from their reward version's
+    (SPEC 5), e.g. ``w_comm 0.25``; ``SPEC 5's weights`` when none does (distinct values
+    joined with ``/``)."""
     parts = []
     for key in ("w_comm", "w_dist"):
-        values = sorted({float(e.get(key, 1.0)) for e in envs}) or [1.0]
-        if values != [1.0]:
+        default = {
+            float(REWARD_DEFAULTS.get(e.get("reward_version", REWARD_VERSION), {}).get(key, 1.0))
+            for e in envs
+        }
+        values = sorted({float(e.get(key, *default)) for e in envs}) if len(default) == 1 else []
+        if values and values != sorted(default):
             parts.append(f"{key} {'/'.join(f'{v:g}' for v in values)}")
-    return ", ".join(parts) or "both weights 1"
+    return ", ".join(parts) or "SPEC 5's weights"
 
 
 def expected_settings(res: ExperimentResults) -> dict[str, str]:
     """Every setting the study names, label -> where its runs come from (main-comparison for
-    both weights at 1, else the variant), labelled from the spec's overrides (the variant's
+    SPEC 5's weights, else the variant), labelled from the spec's overrides (the variant's
     name where the spec cannot be read)."""
-    try:
-        envs = {v.name: v.env for v in load_spec(SENSITIVITY).variants}
-    except SpecError:
-        envs = {}
+    envs = res.variant_envs
     out = {_weights([{}]): BASELINE}
     for v in res.expected_variants:
         label = _weights([envs[v]]) if v in envs else v
@@ -85,7 +87,7 @@ def expected_settings(res: ExperimentResults) -> dict[str, str]:
 
 
 def baseline_gap(results: Results) -> str | None:
-    """Why main-comparison gives no setting of both weights at 1 (None when it does)."""
+    """Why main-comparison gives no setting of SPEC 5's weights (None when it does)."""
     res, main = results.get(SENSITIVITY), results.get(BASELINE)
     if res is None:
         return None
@@ -100,7 +102,7 @@ def baseline_gap(results: Results) -> str | None:
 
 def settings(results: Results) -> dict[str, ExperimentResults]:
     """Each stored setting's runs of the study's methods and seeds, as an experiment, by the
-    label of :func:`expected_settings`: main-comparison's (both weights at 1; its first seeds,
+    label of :func:`expected_settings`: main-comparison's (SPEC 5's weights; its first seeds,
     as many as the study's) unless :func:`baseline_gap`, then the study's variants with a
     complete run, in its spec's order."""
     res = results.get(SENSITIVITY)

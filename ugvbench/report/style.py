@@ -79,6 +79,9 @@ METHODS: dict[str, tuple[str, str]] = {
     "random": ("random", "#BCBD22"),
     "zero": ("zero action", "#555555"),
     "scripted": ("scripted", "#000000"),
+    "navigator-bs": ("navigator + BS", "#333333"),
+    "comm-seeker": ("comm seeker", "#AA3377"),
+    "bs-away": ("BS away", "#66CCEE"),
     "mobile-bs": ("mobile BS", PALETTE["mobile_bs"]),
     "fixed-bs": ("fixed BS", PALETTE["site"]),
 }

@@ -31,7 +31,7 @@ import pandas as pd
 
 from ugvbench.experiment.run_files import StoreError
 from ugvbench.experiment.runner import WALL_COLUMNS
-from ugvbench.experiment.store import TABLES, ExperimentStore
+from ugvbench.experiment.store import TABLES, ExperimentStore, with_reward_version
 from ugvbench.report.bundle import bundle_columns, read_bundle, read_bundle_experiment
 from ugvbench.report.windows import WINDOWED, compensated_window_means
 
@@ -142,6 +142,7 @@ def differences(mine: dict, theirs: dict) -> list[str]:
     """What differs between two complete manifests of one run id: ``config`` (the run config
     or the resolved config) and each of :data:`HASHED` whose file's sha256 differs. Empty: the
     same run, all but its wall clocks."""
+    mine, theirs = with_reward_version(mine), with_reward_version(theirs)
     same_config = (
         mine["run_config"] == theirs["run_config"] and mine["resolved"] == theirs["resolved"]
     )
