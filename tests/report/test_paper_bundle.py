@@ -8,7 +8,12 @@ from pathlib import Path
 import pytest
 
 from ugvbench.report.build import ALL_FIGURES, FIG6, make_report, readme_block
-from ugvbench.report.bundle import BUNDLE_FILE, experiment_files, read_bundle
+from ugvbench.report.bundle import (
+    BUNDLE_FILE,
+    experiment_files,
+    read_bundle,
+    read_bundle_experiment,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 #: the bundles, by the folder the README names; version 1 must be there, version 2 is made
@@ -61,7 +66,11 @@ def test_the_report_rebuilds_from_the_bundle(made):
     assert not any("drawing failed" in why for why in made.missing_figures.values())
     stored = set(read_bundle(ROOT / name)["experiments"])
     drawn = {f.stem for f in ALL_FIGURES} - set(made.missing_figures)
-    assert "main-comparison" not in stored or {FIG6, "fig08-ugv-paths"} <= drawn
+    assert "main-comparison" not in stored or FIG6 in drawn
+    # Fig. 8 draws GA-MADDPG's paths: wherever the bundle holds its runs
+    main = read_bundle_experiment(ROOT / name, "main-comparison")
+    ga = main is not None and any(m["algorithm"] == "ga-maddpg" for m in main.runs)
+    assert not ga or "fig08-ugv-paths" in drawn
     assert "mobile-vs-fixed-bs" not in stored or "fig11-mobile-vs-fixed-bs" in drawn
 
 
