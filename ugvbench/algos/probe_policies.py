@@ -229,7 +229,7 @@ class NavigatorBS(ScriptedNavigator):
         out = super().act(obs, explore)
         lay = self.spec.layout
         assert lay is not None
-        m, c = lay.n_ugvs, self.config
+        m = lay.n_ugvs
         for i in range(m, m + lay.n_bs):
             vel, pos, rel_ugvs = lay.bs_parts(obs[i].astype(np.float64))
             ugvs = pos[:, None] + rel_ugvs  # (B, M, 2)
@@ -245,5 +245,5 @@ class NavigatorBS(ScriptedNavigator):
             clear = self._env.ugv_radius + self._env.bs_radius + 0.05
             worth = self._env.comm_quality(sir).sum(axis=-1) - 10.0 * (near < clear).sum(-1)
             goal = self._parks[worth.argmax(axis=0)]  # (B, 2)
-            out[:, i] = _steer(goal, pos, vel, c.gain, c.damping)
+            out[:, i] = self._steer(goal, pos, vel)
         return out
