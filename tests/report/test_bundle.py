@@ -22,6 +22,8 @@ from ugvbench.report.scores import final_scores
 from .conftest import ALL_TEN, FIVE, REFERENCES, write_synthetic
 
 EXPERIMENTS = ["main-comparison", "generalisation-1", "mobile-vs-fixed-bs"]
+#: Runs per seed of the synthetic store's main-comparison and generalisation-1.
+MAIN, GEN1 = len(ALL_TEN) + len(REFERENCES), len(FIVE) + len(REFERENCES)
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +94,7 @@ def test_export_is_repeatable_and_drops_what_is_no_longer_exported(store, bundle
 
 def test_a_bundle_of_another_scale_reads_as_having_none_of_that_scale(bundle):
     paper = load_results(bundle, ["main-comparison"], scale="paper").experiments["main-comparison"]
-    assert not paper.available and paper.other_scales == {"small": 39}
+    assert not paper.available and paper.other_scales == {"small": 3 * MAIN}
 
 
 def _copy(bundle: Path, to: Path) -> Path:
@@ -178,7 +180,7 @@ def test_cli_export_and_report_of_the_bundle(store, tmp_path):
     out = tmp_path / "paper"
     r = runner.invoke(app, ["export", "--results", str(store), "--out", str(out)])
     assert r.exit_code == 0, r.output
-    assert "main-comparison: 39 runs at the small scale" in r.output and "MB)" in r.output
+    assert f"main-comparison: {3 * MAIN} runs at the small scale" in r.output and "MB)" in r.output
     r = runner.invoke(app, ["export", "--results", str(tmp_path / "none"), "--out", str(out)])
     assert r.exit_code == 2 and "no such results folder" in r.output
     r = runner.invoke(app, ["run", "main-comparison", "--scale", "smoke", "--results", str(out)])
@@ -205,7 +207,7 @@ def test_windows_change_no_verdict_of_the_per_episode_tables(store):
         ids = {m["run_id"] for m in res.manifests}
         tables = {t: s.read(t, run_ids=ids) for t in ("episodes", "updates")}
         raw.experiments[name] = dataclasses.replace(res, tables={**res.tables, **tables})
-    assert len(raw.experiments["main-comparison"].episodes) == 39 * 1_500
+    assert len(raw.experiments["main-comparison"].episodes) == 3 * MAIN * 1_500
     a, b = check_claims(windowed), check_claims(raw)
     assert [str(c.verdict) for c in a] == [str(c.verdict) for c in b]
     hits = [re.findall(r"GA-MADDPG (\d+) \[", c.result) for c in (a[1], b[1])]
@@ -230,14 +232,14 @@ def test_export_add_grows_a_bundle_into_the_export_of_both_stores(store, bundle,
     out = tmp_path / "grown"
     export_bundle(first, out)
     made = export_bundle(second, out, add=True)
-    assert made.added == {"main-comparison": 13, "generalisation-1": 24}  # seed 2; all of it
+    assert made.added == {"main-comparison": MAIN, "generalisation-1": 3 * GEN1}  # seed 2; all of it
     for p in sorted(bundle.rglob("*")):
         if p.is_file():
             assert (out / p.relative_to(bundle)).read_bytes() == p.read_bytes(), p
     again = export_bundle(second, out, add=True)  # nothing new: the same bundle
     assert set(again.added.values()) == {0} and again.bytes == made.bytes
     replaced = export_bundle(second, tmp_path / "c")  # without --add: only the second store
-    assert replaced.experiments["main-comparison"] == ("small", 26)
+    assert replaced.experiments["main-comparison"] == ("small", 2 * MAIN)
     assert "mobile-vs-fixed-bs" not in replaced.experiments
 
 
