@@ -54,10 +54,10 @@ def _bs_from_paths(paths: pd.DataFrame, arena_half: float = 1.0) -> pd.DataFrame
     end = paths[paths["step"] == last]
     keys = ["run_id", "eval_episode"]
     bs = end[end.entity == "bs"].groupby(keys, observed=True)[["x", "y"]].mean()
-    ugvs = end[end.entity == "ugv"].set_index(keys)[["x", "y"]]
-    joined = ugvs.join(bs, rsuffix="_bs", how="inner")
+    ugvs = end[end.entity == "ugv"][[*keys, "x", "y"]]
+    joined = ugvs.merge(bs.reset_index(), on=keys, suffixes=("", "_bs"))
     dist = np.hypot(joined.x - joined.x_bs, joined.y - joined.y_bs)
-    out = pd.DataFrame({"distance": dist.groupby(level=keys).mean()})
+    out = pd.DataFrame({"distance": dist.groupby([joined[k] for k in keys]).mean()})
     out["outside"] = (bs[["x", "y"]].abs().max(axis=1) > arena_half).astype(float)
     return out.reset_index()
 
