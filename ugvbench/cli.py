@@ -2,20 +2,40 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 from pathlib import Path
 from typing import Annotated, Any, NoReturn
 
+import click
 import typer
+import typer.core
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
+
+
+class _Commands(typer.core.TyperGroup):
+    """The command group, with one error path for every command: an expected failure that a
+    command did not catch itself (a project error, an OS error, a nesting too deep to read) is
+    printed as one line (:func:`_expected`) with exit status 1, never as a traceback."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except Exception as err:
+            message = _expected(err)
+            if message is None:
+                raise
+            _fail(message, 1)
+
 
 app = typer.Typer(
     help="ugvbench: reproduce GA-MADDPG multi-UGV navigation under a variable cellular network.",
     no_args_is_help=True,
     add_completion=False,
+    cls=_Commands,
 )
 render_app = typer.Typer(
     help="Draw figures of the environment (no training needed).", no_args_is_help=True
@@ -35,6 +55,77 @@ def _fail(err: object, code: int = 2) -> NoReturn:
     raise typer.Exit(code) from None
 
 
+#: What an OS error says by its errno, and the fix.
+_OS_ERRORS = {
+    errno.ENOSPC: "no space left on the device; free some space and run again",
+    errno.EDQUOT: "disk quota exceeded; free some space and run again",
+    errno.ENAMETOOLONG: "a name or path too long for the filesystem; choose a shorter one",
+    errno.EACCES: "permission denied; make it accessible or choose another path",
+    errno.EPERM: "not permitted; make it accessible or choose another path",
+    errno.EROFS: "a read-only filesystem; choose another path",
+    errno.EISDIR: "a folder, where a file is expected; give a file's path",
+    errno.ENOTDIR: "not a folder (a file on the way), where a folder is expected",
+    errno.EEXIST: "already exists (a file where a folder is expected?); choose another path",
+    errno.ENOENT: "no such file or folder",
+}
+
+
+def _os_message(err: OSError) -> str:
+    """An OS error as one line: the file, what went wrong and the fix."""
+    where = err.filename if err.filename is not None else "a file"
+    return f"{_short(where)}: {_OS_ERRORS.get(err.errno or 0, err.strerror or str(err))}"
+
+
+def _expected(err: BaseException) -> str | None:
+    """The one-line message of an expected failure (None for any other exception: a bug, which
+    keeps its traceback)."""
+    from rich.errors import MarkupError
+
+    from ugvbench.config_values import FieldError
+    from ugvbench.env import ConfigError
+    from ugvbench.env.mpe2_compat import MPE2Unavailable
+    from ugvbench.env.pz_batch import PettingZooError
+    from ugvbench.experiment.cost import TimingsError
+    from ugvbench.experiment.run_files import StoreError
+    from ugvbench.experiment.runner import DivergedError
+    from ugvbench.experiment.spec import SpecError
+    from ugvbench.inputs import MAX_DEPTH, NestingError
+    from ugvbench.lockfile import LockError
+
+    if isinstance(err, OSError):
+        return _os_message(err)
+    if isinstance(err, RecursionError):
+        return f"an input nested too deeply to read (ugvbench reads at most {MAX_DEPTH} levels)"
+    if isinstance(err, MarkupError):
+        return f"a message could not be printed ({err})"
+    known = (DivergedError, StoreError, SpecError, TimingsError, LockError, ConfigError)
+    known += (FieldError, PettingZooError, MPE2Unavailable, NestingError)
+    return str(err) if isinstance(err, known) else None
+
+
+def _short(path: object, keep: int = 120) -> str:
+    """A path (or text) for a message: at most ``keep`` characters, the rest elided."""
+    text = str(path)
+    return text if len(text) <= keep else f"{text[: keep - 20]}...{text[-17:]}"
+
+
+def _check_paths(*named: tuple[str, Path | str | None]) -> None:
+    """Refuse, before any work, a path option too long for the filesystem: a name longer than
+    its NAME_MAX (255 bytes) or a path longer than ugvbench.inputs.MAX_PATH_BYTES (exit 2)."""
+    from ugvbench.inputs import path_problem
+
+    for option, path in named:
+        why = path_problem(path) if path is not None else ""
+        if why:
+            _fail(f"{option} {_short(path)}: {why}")
+
+
+def _check_folder_option(option: str, path: Path) -> None:
+    """A folder option must not name a file (exit 2)."""
+    if path.exists() and not path.is_dir():
+        _fail(f"{option} {_short(path)}: a file, where a folder is expected; give a folder")
+
+
 SetOpt = Annotated[
     list[str], typer.Option("--set", help="Algorithm config override key=value (repeat).")
 ]
@@ -46,23 +137,31 @@ EnvOpt = Annotated[
 def _parse_assignments(items: list[str], option: str) -> dict[str, Any]:
     """``key=value`` pairs; values are read as JSON (numbers, booleans, lists), else strings.
 
-    Spec text is never evaluated as code.
+    Spec text is never evaluated as code; a value nested deeper than
+    :data:`ugvbench.inputs.MAX_DEPTH` levels is refused (exit 2).
     """
+    from ugvbench.inputs import NestingError, load_json
+
     out: dict[str, Any] = {}
     for item in items:
         key, sep, raw = item.partition("=")
         if not sep or not key.strip():
             raise typer.BadParameter(f"{item!r}: expected key=value", param_hint=option)
         try:
-            out[key.strip()] = json.loads(raw)
-        except (ValueError, RecursionError):  # not JSON (or an integer of 4,300+ digits)
+            out[key.strip()] = load_json(raw)
+        except NestingError as err:
+            _fail(f"{option} {_short(key.strip(), 40)}: its value is {err}")
+        except ValueError:  # not JSON (or an integer of 4,300+ digits)
             out[key.strip()] = raw
     return out
 
 
-def _run_config(env: list[str], set_: list[str], **settings: Any) -> Any:
+def _run_config(
+    env: list[str], set_: list[str], options: dict[str, str] | None = None, **settings: Any
+) -> Any:
     """The RunConfig of ``train`` and ``diagnose``, checked before any work: a bad value is an
-    error naming its option and field (``--set batch_size=16.5``), never a traceback later."""
+    error naming its option and field (``--set batch_size=16.5``), never a traceback later;
+    ``options`` names the option of a setting where it is not ``--<setting>``."""
     from ugvbench.algos.registry import get, make_config
     from ugvbench.config_values import FieldError
     from ugvbench.env import ConfigError
@@ -80,7 +179,7 @@ def _run_config(env: list[str], set_: list[str], **settings: Any) -> Any:
         if err.field in env_overrides:
             _fail(f"--env {err.field}={env_overrides[err.field]!r}: {err.message}")
         if err.field in settings:
-            option = "--" + err.field.replace("_", "-")
+            option = (options or {}).get(err.field, "--" + err.field.replace("_", "-"))
             _fail(f"{option} {err.field}={settings[err.field]!r}: {err.message}")
         _fail(err)
     except ConfigError as err:
@@ -128,8 +227,14 @@ def train(
 
     from ugvbench.env import ConfigError
     from ugvbench.experiment.run_files import StoreError, check_writable, write_run_dir
-    from ugvbench.experiment.runner import run
+    from ugvbench.experiment.runner import DivergedError, run
 
+    _check_paths(("--out", out))
+    if eval_episodes < 1:  # train ends by printing its final evaluation
+        _fail(
+            f"--eval-episodes: must be at least 1 (train reports its evaluations), "
+            f"got {eval_episodes:,}"
+        )
     cfg = _run_config(
         env,
         set_,
@@ -144,7 +249,7 @@ def train(
     try:
         check_writable(out)  # before training, not after
         columns = [
-            TextColumn(f"[bold]{algorithm}[/] {scenario} seed {seed}"),
+            TextColumn(f"[bold]{escape(algorithm)}[/] {escape(scenario)} seed {seed}"),
             BarColumn(),
             MofNCompleteColumn(),
             TextColumn("episodes · return {task.fields[ret]:>8.1f}"),
@@ -157,6 +262,8 @@ def train(
             result = run(
                 cfg, progress=lambda done, total, ret: bar.update(task, completed=done, ret=ret)
             )
+    except DivergedError as err:
+        _fail(f"{_diverged(err)}; nothing was written to {out}", 1)
     except (ValueError, ConfigError, StoreError) as err:
         _fail(err)
     try:
@@ -169,7 +276,12 @@ def train(
         f"{result.timing['total_s']:.1f} s"
     )
     for p in paths:
-        console.print(f"wrote {p}")
+        console.print(f"wrote {escape(str(p))}", soft_wrap=True)
+
+
+def _diverged(err: Exception) -> str:
+    """A DivergedError's message for a command that stores nothing (train, diagnose)."""
+    return str(err).split("; the run is stored as failed")[0]
 
 
 @app.command()
@@ -195,17 +307,29 @@ def diagnose(
     from ugvbench.algos import registry
     from ugvbench.algos.diagnostics import Probe, check_probeable, probe
     from ugvbench.env import ConfigError
-    from ugvbench.experiment.runner import EVAL_SEED, run
+    from ugvbench.experiment.run_files import StoreError, atomic_write, check_writable
+    from ugvbench.experiment.runner import EVAL_SEED, DivergedError, run
 
+    _check_paths(("--json", json_out))
+    if probe_episodes < 1:  # each probe needs episodes to roll out
+        _fail(
+            f"--probe-episodes: must be at least 1 (each probe rolls out episodes), "
+            f"got {probe_episodes:,}"
+        )
+    if json_out is not None:  # before training, not after
+        if json_out.is_dir():
+            _fail(
+                f"--json {_short(json_out)}: a folder, where a file is expected; give a file name"
+            )
+        try:
+            check_writable(json_out.parent)
+        except StoreError as err:
+            _fail(f"--json: {err}")
     probes: list[Probe] = []
-    seeds = [np.random.SeedSequence([EVAL_SEED, 10_000 + i]) for i in range(probe_episodes)]
-
-    def measure(learner: Any, run_env: Any, done: int) -> None:
-        probes.append(probe(learner, run_env, done, probe_episodes, seeds))
-
     cfg = _run_config(
         env,
         set_,
+        {"eval_every": "--every", "eval_episodes": "--probe-episodes"},
         algorithm=algorithm,
         scenario=scenario,
         seed=seed,
@@ -214,14 +338,24 @@ def diagnose(
         eval_every=every,
         eval_episodes=probe_episodes,
     )
+    seeds = [np.random.SeedSequence([EVAL_SEED, 10_000 + i]) for i in range(probe_episodes)]
+
+    def measure(learner: Any, run_env: Any, done: int) -> None:
+        probes.append(probe(learner, run_env, done, probe_episodes, seeds))
+
     try:
         check_probeable(registry.get(algorithm).learner)  # before training, not after
-        with console.status(f"training {algorithm} on {scenario} and probing every {every}"):
+        what = f"training {escape(algorithm)} on {escape(scenario)} and probing every {every}"
+        with console.status(what):
             result = run(cfg, on_evaluate=measure)
+    except DivergedError as err:
+        _fail(f"{_diverged(err)}; nothing was written", 1)
     except (ValueError, ConfigError) as err:
         _fail(err)
-    evals = result.evals.groupby("after_episodes")["return"].mean()
-    table = Table(title=f"{algorithm} on {scenario}, seed {seed}: probes over training")
+    evals = result.evals.groupby("after_episodes")["return"].mean() if len(result.evals) else {}
+    table = Table(
+        title=f"{escape(algorithm)} on {escape(scenario)}, seed {seed}: probes over training"
+    )
     cols = ("episodes", "steps", "eval", "|a|", "sat.", "consist.", "align.", "vel.", "Q(s0)")
     for col in cols:
         table.add_column(col, justify="right")
@@ -251,8 +385,12 @@ def diagnose(
         "discounted return that followed"
     )
     if json_out is not None:
-        json_out.write_text(json.dumps([p.to_json() for p in probes], indent=2))
-        console.print(f"wrote {json_out}")
+        text = json.dumps([p.to_json() for p in probes], indent=2)
+        try:
+            atomic_write(json_out, lambda p: p.write_text(text))
+        except StoreError as err:
+            _fail(err, 1)
+        console.print(f"wrote {escape(str(json_out))}", soft_wrap=True)
 
 
 @render_app.command("radio-map")
@@ -266,20 +404,37 @@ def render_radio_map(
     ] = ["png", "pdf"],  # noqa: B006 - typer reads the default
 ) -> None:
     """Fig. 2 (SIR map as the mobile BS moves) and Fig. 4 (site layout with sectors)."""
+    from ugvbench.experiment.run_files import StoreError, check_writable
     from ugvbench.report.radio_figures import write_radio_figures
+    from ugvbench.report.style import check_formats
 
+    _check_paths(("--out", out))
+    _check_folder_option("--out", out)
+    if not 0 <= seed <= 2**32 - 1:
+        _fail(f"--seed: must lie in [0, 4,294,967,295], got {seed:,}")
     try:
-        paths = write_radio_figures(out, seed=seed, formats=tuple(fmt))
+        formats = check_formats(fmt)
     except ValueError as err:
         raise typer.BadParameter(str(err), param_hint="--format") from None
+    try:
+        check_writable(out)
+        paths = write_radio_figures(out, seed=seed, formats=formats)
+    except StoreError as err:
+        _fail(err)
+    except OSError as err:
+        _fail(_os_message(err), 1)
     for p in paths:
-        console.print(f"wrote {p}")
+        console.print(f"wrote {escape(str(p))}", soft_wrap=True)
 
 
 @bench_app.command("env")
 def bench_env(
-    seconds: Annotated[float, typer.Option(help="Seconds per measurement.", min=0.05)] = 1.0,
-    rounds: Annotated[int, typer.Option(help="Interleaved rounds; the median is kept.", min=1)] = 5,
+    seconds: Annotated[
+        float, typer.Option(help="Seconds per measurement.", min=0.05, max=600.0)
+    ] = 1.0,
+    rounds: Annotated[
+        int, typer.Option(help="Interleaved rounds; the median is kept.", min=1, max=1000)
+    ] = 5,
     batch: Annotated[
         list[int], typer.Option("--batch", "-b", help="Batch sizes B of the core.")
     ] = [1, 64, 1024],  # noqa: B006 - typer reads the default
@@ -289,8 +444,8 @@ def bench_env(
     from ugvbench.bench.env_bench import run_env_bench
     from ugvbench.env.mpe2_compat import MPE2Unavailable
 
-    if any(b < 1 for b in batch):
-        raise typer.BadParameter("every batch size must be at least 1", param_hint="--batch")
+    if any(not 1 <= b <= 65_536 for b in batch):
+        raise typer.BadParameter("every batch size must lie in [1, 65,536]", param_hint="--batch")
     try:
         result = run_env_bench(batch_sizes=batch, seconds=seconds, rounds=rounds)
     except MPE2Unavailable as err:
@@ -333,7 +488,7 @@ def check_lock(
     except LockError as err:
         _fail(err)
     for p in problems:
-        console.print(f"[red]lock:[/] {p}", soft_wrap=True)
+        console.print(f"[red]lock:[/] {escape(p)}", soft_wrap=True)
     if problems:
         raise typer.Exit(1)
     what = " and the installed packages match it" if installed else ""
@@ -366,6 +521,7 @@ def _planned(
     """The validated spec and its run matrix, or a clear error (exit code 2)."""
     from ugvbench.experiment.spec import SpecError, load_spec, plan_runs
 
+    _check_paths(("EXPERIMENT", experiment))
     try:
         spec = load_spec(experiment)
         return spec, plan_runs(spec, scale, seeds=seeds, algorithms=algorithms, episodes=episodes)
@@ -483,6 +639,8 @@ def _probe_markdown(table: Any, gaps: Any) -> str:
 
 #: Rows of the run matrix that ``plan`` prints (the totals count every run).
 PLAN_ROWS = 200
+#: The most workers (parallel runs, cores) that ``plan``, ``run`` and ``bench train`` take.
+MAX_WORKERS = 4096
 
 
 @app.command()
@@ -513,8 +671,9 @@ def plan(
     from ugvbench.experiment.store import ExperimentStore, StoreError
     from ugvbench.experiment.sweep import classify
 
-    if workers is not None and workers < 1:
-        raise typer.BadParameter("must be at least 1", param_hint="--workers")
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise typer.BadParameter(f"must lie in [1, {MAX_WORKERS:,}]", param_hint="--workers")
+    _check_paths(("--results", results), ("--timings", timings))
     spec, runs = _planned(experiment, scale, seeds, algorithms, episodes)
     store = ExperimentStore(results, spec.name)
     try:
@@ -579,7 +738,7 @@ def plan(
             if source == str(SHIPPED)
             else ""
         )
-        console.print(f"timings: {source}, {where}{shipped}", soft_wrap=True)
+        console.print(f"timings: {escape(f'{source}, {where}')}{shipped}", soft_wrap=True)
     other_agents = sorted({a for r in runs if (a := unpriced_agents(r)) is not None})
     if other_agents and without < len(runs):
         console.print(
@@ -632,8 +791,10 @@ def run_(
     from ugvbench.experiment.sweep import run_sweep
     from ugvbench.report.bundle import bundled_run_ids
 
-    if workers is not None and workers < 1:
-        raise typer.BadParameter("must be at least 1", param_hint="--workers")
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise typer.BadParameter(f"must lie in [1, {MAX_WORKERS:,}]", param_hint="--workers")
+    _check_paths(("--results", results), ("--skip-bundled", skip_bundled))
+    _check_folder_option("--results", results)
     spec, runs = _planned(experiment, scale, seeds, algorithms, episodes)
     if skip_bundled is not None:
         try:
@@ -678,7 +839,7 @@ def _bundle_status(root: Path) -> None:
     from ugvbench.experiment.store import StoreError
     from ugvbench.report.bundle import read_bundle, read_bundle_experiment
 
-    table = Table(title=f"results bundle {root} (ugvbench export)")
+    table = Table(title=f"results bundle {escape(str(root))} (ugvbench export)")
     for col in ("experiment", "scale", "algorithm", "runs", "failed", "last ended"):
         table.add_column(col)
     try:
@@ -703,15 +864,16 @@ def status(results: ResultsOpt = Path("results"), verify: VerifyOpt = True) -> N
     from ugvbench.experiment.spec import valid_name
     from ugvbench.experiment.store import ExperimentStore, StoreError, is_bundle
 
+    _check_paths(("--results", results))
     if not results.exists():
-        console.print(f"{results}: no results yet")
+        console.print(f"{escape(str(results))}: no results yet", soft_wrap=True)
         return
     if not results.is_dir():
         _fail(f"{results}: not a folder; --results names the folder of the results")
     if is_bundle(results):
         _bundle_status(results)
         return
-    table = Table(title=f"results in {results}")
+    table = Table(title=f"results in {escape(str(results))}")
     for col in ("experiment", "algorithm", "complete", "failed", "not valid", "last ended"):
         table.add_column(col)
     notes: list[str] = []
@@ -778,7 +940,9 @@ def report(
     jobs: Annotated[
         int | None,
         typer.Option(
-            help="Processes drawing figures [default: up to 2, the cores there are].", min=1
+            help="Processes drawing figures [default: up to 2, the cores there are].",
+            min=1,
+            max=64,
         ),
     ] = None,
     verify: VerifyOpt = True,
@@ -794,6 +958,9 @@ def report(
     from ugvbench.report.build import FIG6, make_report, readme_block, write_readme_block
 
     target = out if out is not None else results / "report"
+    _check_paths(("--results", results), ("--out", target), ("--readme", readme))
+    if readme is not None and readme.is_dir():
+        _fail(f"--readme {_short(readme)}: a folder, where a file is expected; give a README")
     try:
         made = make_report(
             results,
@@ -807,6 +974,8 @@ def report(
         )
     except (SpecError, StoreError, ValueError) as err:
         _fail(err)
+    except OSError as err:  # a figure's writer: a full disk, a folder that went away
+        _fail(f"{_os_message(err)} (the report is not complete)", 1)
     for line in made.missing:
         console.print(f"[yellow]missing:[/yellow] {escape(line)}", soft_wrap=True)
     for stem, why in made.missing_figures.items():
@@ -817,20 +986,24 @@ def report(
     colours = {"supported": "green", "not supported": "red", "inconclusive": "yellow"}
     for c in [*made.claims, *made.beyond]:
         v = str(c.verdict)
-        table.add_row(str(c.number), c.experiment, f"[{colours[v]}]{v}[/]", escape(c.reason))
+        row = [escape(str(c.number)), escape(str(c.experiment)), f"[{colours[v]}]{v}[/]"]
+        table.add_row(*row, escape(c.reason))
     console.print(table)
     n = sum(len(p) for p in made.figures.values())
     console.print(
         f"wrote {len(made.figures)} figures ({n} files) and {made.documents[0].name}, "
-        f"{made.documents[1].name} to {target}"
+        f"{made.documents[1].name} to {escape(str(target))}",
+        soft_wrap=True,
     )
     if readme is not None:
         figure = os.path.relpath(target / f"{FIG6}.png", readme.resolve().parent)
         try:
             write_readme_block(readme, readme_block(made, str(results), figure))
-        except (OSError, ValueError) as err:
+        except OSError as err:
+            _fail(_os_message(err), 1)
+        except ValueError as err:
             _fail(err)
-        console.print(f"wrote the claims block of {readme}")
+        console.print(f"wrote the claims block of {escape(str(readme))}", soft_wrap=True)
 
 
 @app.command()
@@ -840,32 +1013,44 @@ def export(
         typer.Argument(help="Experiments to export (default: every one stored)."),
     ] = None,
     results: ResultsOpt = Path("results"),
-    out: Annotated[Path, typer.Option(help="The bundle's folder (new, empty or a bundle).")] = Path(
-        "results/paper"
-    ),
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            help="The bundle's folder: new or empty, or a bundle with --add or --replace "
+            "(no default: a committed bundle is never replaced by accident)."
+        ),
+    ] = None,
     scale: Annotated[
         str | None, typer.Option(help="Scale to export (default: the largest one stored).")
     ] = None,
     add: Annotated[
         bool, typer.Option(help="Keep what the bundle at OUT holds; add the store's runs to it.")
     ] = False,
+    replace: Annotated[
+        bool, typer.Option(help="Replace the bundle at OUT whole with the store's runs.")
+    ] = False,
 ) -> None:
     """Write the results bundle of a store: what the report reads of it (the training tables in
     windows, evaluations, paths and manifests whole), small enough to commit; `ugvbench report
     --results OUT` reads it as it reads the store. With --add, the bundle grows: a sweep
-    spread over machines whose stores do not last (`run --skip-bundled OUT`)."""
+    spread over machines whose stores do not last (`run --skip-bundled OUT`); with --replace,
+    the bundle is the store's alone. Either way the bundle is replaced in one step: stopped at
+    any moment, it is the bundle before or the new one."""
     from ugvbench.experiment.spec import SpecError
     from ugvbench.experiment.store import StoreError
     from ugvbench.report.export import export_bundle
 
+    if out is None:
+        _fail("--out: name the bundle's folder, e.g. --out results/new (export has no default)")
+    _check_paths(("--results", results), ("--out", out))
     try:
-        made = export_bundle(results, out, experiments, scale, add=add)
+        made = export_bundle(results, out, experiments, scale, add=add, replace=replace)
     except (SpecError, StoreError, ValueError) as err:
         _fail(err)
     for name, (at, runs) in made.experiments.items():
         new = f" ({made.added.get(name, 0)} added)" if add else ""
         console.print(f"{name}: {runs} runs at the {at} scale{new}")
-    console.print(f"wrote {made.path.parent} ({made.bytes / 1e6:.1f} MB)")
+    console.print(f"wrote {escape(str(made.path.parent))} ({made.bytes / 1e6:.1f} MB)")
 
 
 @app.command()
@@ -883,23 +1068,25 @@ def verify(
     from ugvbench.experiment.store import StoreError
     from ugvbench.report.verify import verify_bundle
 
+    _check_paths(("BUNDLE", bundle), ("--results", results))
     try:
         checked = verify_bundle(bundle, results, experiment)
     except (SpecError, StoreError, ValueError) as err:
         _fail(err)
-    table = Table(title=f"runs of {results} against the bundle {bundle}")
+    table = Table(title=escape(f"runs of {results} against the bundle {bundle}"))
     for col in ("experiment", "method", "seed", "run id", "equal", "differs"):
         table.add_column(col)
     for r in checked.runs:
         same = [c.table for c in r.checks if c.equal]
         differ = [c.table for c in r.checks if not c.equal]
-        row = [r.experiment, escape(r.algorithm), str(r.seed), r.run_id]
+        row = [escape(str(v)) for v in (r.experiment, r.algorithm, r.seed, r.run_id)]
         table.add_row(*row, f"[green]{', '.join(same)}[/]", f"[red]{', '.join(differ)}[/]")
     console.print(table)
     for r in checked.runs:
         for c in r.checks:
             colour = "dim" if c.equal else "red"
-            console.print(f"[{colour}]{r.run_id} {c.table}: {escape(c.detail)}[/]", soft_wrap=True)
+            line = escape(f"{r.run_id} {c.table}: {c.detail}")
+            console.print(f"[{colour}]{line}[/]", soft_wrap=True)
     for line in checked.notes:
         console.print(f"[yellow]{escape(line)}[/]", soft_wrap=True)
     if not checked.runs:
@@ -934,14 +1121,25 @@ def bench_train(
 ) -> None:
     """Time training on main per method, fit its costs, project its paper-scale run and the
     whole paper (on 1 and --workers cores)."""
-    from ugvbench.algos.registry import ALGORITHMS
+    from ugvbench.algos.registry import ALGORITHMS, get
     from ugvbench.bench.train_bench import paper_projection, run_train_bench
     from ugvbench.experiment.cost import TimingsError, load_timings, save_timing, timings_path
 
-    if workers is not None and workers < 1:
-        raise typer.BadParameter("must be at least 1", param_hint="--workers")
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise typer.BadParameter(f"must lie in [1, {MAX_WORKERS:,}]", param_hint="--workers")
     names = list(ALGORITHMS) if all_methods else (algorithm or ["maddpg"])
     path = timings if timings is not None else timings_path()
+    _check_paths(("--timings", path))
+    if path.is_dir():
+        _fail(f"--timings {_short(path)}: a folder, where a timings file is expected")
+    try:  # before any timing: the methods, and the calibration file that is read and written
+        for a in names:
+            get(a)
+        load_timings(timings)
+        if save:
+            load_timings(path)
+    except (ValueError, TimingsError) as err:
+        _fail(err)
     try:
         results = []
         for a in names:
@@ -969,7 +1167,7 @@ def bench_train(
         typer.echo(json.dumps(out))
         return
     if save:
-        console.print(f"recorded {', '.join(names)} in {path}", soft_wrap=True)
+        console.print(f"recorded {escape(', '.join(names))} in {escape(str(path))}", soft_wrap=True)
     table = Table(title=f"Training on main, {episodes:,} episodes timed, one thread")
     cols = ("method", "timed s", "updates", "env", "act", "other", "updates s", "eval", "paper run")
     for col in cols:
@@ -1009,6 +1207,7 @@ def bench_plan(
     from ugvbench.bench.plan_bench import run_plan_bench
     from ugvbench.experiment.cost import TimingsError, load_timings
 
+    _check_paths(("--timings", timings))
     _planned(experiment, scale, 1, algorithms, episodes)  # spec and option errors first
     try:
         checks = run_plan_bench(experiment, load_timings(timings), scale, episodes, algorithms)
@@ -1017,7 +1216,7 @@ def bench_plan(
     if as_json:
         typer.echo(json.dumps({c.algorithm: c.to_json() for c in checks}))
         return
-    table = Table(title=f"plan's estimates against the runs, {experiment} at {scale} scale")
+    table = Table(title=escape(f"plan's estimates against the runs, {experiment} at {scale} scale"))
     for col in ("method", "episodes", "estimated s", "measured s", "estimate / measured"):
         table.add_column(col, justify="right")
     for c in checks:

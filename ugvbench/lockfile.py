@@ -28,6 +28,8 @@ from packaging.requirements import InvalidRequirement, Requirement
 from packaging.utils import canonicalize_name
 from packaging.version import InvalidVersion, Version
 
+from ugvbench.inputs import load_toml
+
 __all__ = [
     "LOCK_NAME",
     "PINS_NAME",
@@ -265,6 +267,6 @@ def _read_text(path: Path) -> str:
 
 def _read_toml(path: Path) -> dict[str, Any]:
     try:
-        return tomllib.loads(_read_text(path))
+        return load_toml(_read_text(path))  # nesting bounded (ugvbench.inputs)
     except tomllib.TOMLDecodeError as exc:
         raise LockError(f"{path}: not TOML ({exc})") from exc

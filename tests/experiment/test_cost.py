@@ -135,6 +135,22 @@ def test_calibrations_round_trip_and_the_users_come_before_the_shipped(monkeypat
     assert set(load_timings(user)["methods"]) == {"maddpg", "rmatd3"}  # one file alone
 
 
+def test_saving_a_calibration_never_writes_through_a_planted_link(tmp_path: Path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious")
+    folder = tmp_path / "cache"
+    folder.mkdir()
+    path = folder / "timings.json"
+    (folder / "timings.json.tmp").symlink_to(victim)  # where the old code wrote first
+    save_timing(FLAT, "maddpg", path)
+    assert victim.read_text() == "precious" and "maddpg" in load_timings(path)["methods"]
+    linked = tmp_path / "linked"
+    linked.symlink_to(folder, target_is_directory=True)
+    with pytest.raises(TimingsError, match=r"linked: a symbolic link"):
+        save_timing(FLAT, "mappo", linked / "timings.json")
+    assert "mappo" not in load_timings(path)["methods"]
+
+
 @pytest.mark.parametrize(
     ("content", "message"),
     [

@@ -90,3 +90,57 @@ def test_a_local_ray_head_listens_on_loopback_only_without_its_dashboard(tiny_sp
     with pytest.raises(Stop):
         _execute(RayPool("10.1.2.3:6379"), run)  # the user's cluster, as given
     assert seen["address"] == "10.1.2.3:6379" and "_node_ip_address" not in seen
+
+
+def _closed_loopback_port() -> int:
+    import socket
+
+    with socket.socket() as s:  # bound, never listening: a connection is refused at once
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_ray_address_where_nothing_answers_is_an_error_within_seconds(monkeypatch):
+    import socket
+    import time
+
+    from ugvbench.experiment import dispatch
+    from ugvbench.experiment.dispatch import check_ray_address
+
+    address = f"127.0.0.1:{_closed_loopback_port()}"
+    start = time.monotonic()
+    with pytest.raises(RuntimeError, match=rf"--ray-address {address}: no Ray cluster answers"):
+        check_ray_address(address)
+    assert time.monotonic() - start < 2
+    with pytest.raises(RuntimeError, match=r"not a Ray cluster's address; give HOST:PORT"):
+        check_ray_address("127.0.0.1")
+    asked: list = []
+
+    def silent(where, timeout):  # a host that drops the packets: the probe's own timeout
+        asked.append((where, timeout))
+        raise TimeoutError("timed out")
+
+    monkeypatch.setattr(dispatch.socket, "create_connection", silent)
+    with pytest.raises(RuntimeError, match=r"\(nothing answered within 5 s\)"):
+        check_ray_address("ray://[::1]:10001")
+    assert asked == [(("::1", 10001), 5.0)]
+    check_ray_address("auto")  # Ray's to find: not probed
+    assert len(asked) == 1 and socket.create_connection is silent
+
+
+def test_run_refuses_a_ray_address_that_does_not_answer_before_touching_the_store(
+    tiny_spec, tmp_path
+):
+    from typer.testing import CliRunner
+
+    from ugvbench.cli import app
+
+    address = f"127.0.0.1:{_closed_loopback_port()}"
+    args = ["run", str(tiny_spec), "--scale", "smoke", "--backend", "ray"]
+    res = CliRunner().invoke(
+        app, [*args, "--ray-address", address, "--results", str(tmp_path / "r")]
+    )
+    out = " ".join(res.output.split())
+    assert res.exit_code == 2 and "Traceback" not in res.output, res.output
+    assert f"--ray-address {address}: no Ray cluster answers there" in out
+    assert not (tmp_path / "r").exists()

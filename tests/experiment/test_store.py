@@ -218,6 +218,29 @@ def test_the_lock_never_follows_a_symbolic_link(tmp_path):
         pass
 
 
+def test_the_lock_refuses_a_hard_link_or_another_users_file(tmp_path, monkeypatch):
+    import os
+
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious")
+    st = ExperimentStore(tmp_path / "results", "tiny")
+    st.dir.mkdir(parents=True)
+    os.link(victim, st.dir / ".lock")  # O_NOFOLLOW does not stop a hard link
+    hard_link = r"\.lock: a hard link \(2 names for one file\)"
+    with pytest.raises(StoreError, match=hard_link), st.lock():
+        pass
+    assert victim.read_text() == "precious"  # nothing was written into it
+    (st.dir / ".lock").unlink()
+    with st.lock():  # its own lock is fine, and written
+        pass
+    assert (st.dir / ".lock").read_text().startswith(f"{os.getpid()} ")
+    (st.dir / ".lock").write_text("theirs\n")
+    monkeypatch.setattr(os, "geteuid", lambda: os.stat(st.dir / ".lock").st_uid + 1)
+    with pytest.raises(StoreError, match=r"\.lock: owned by another user .*remove it"), st.lock():
+        pass
+    assert (st.dir / ".lock").read_text() == "theirs\n"
+
+
 def test_symbolic_links_inside_the_store_are_refused(tiny_spec, tmp_path):
     runs, st = _stored(tiny_spec, tmp_path / "results", seeds=1, algorithms=["random"])
     outside = tmp_path / "outside"

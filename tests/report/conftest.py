@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import zlib
 from collections.abc import Callable
 from pathlib import Path
@@ -11,8 +12,8 @@ import pandas as pd
 import pytest
 
 from ugvbench.experiment.envs import env_config
-from ugvbench.experiment.runner import RunConfig, RunResult
-from ugvbench.experiment.spec import PlannedRun, load_spec
+from ugvbench.experiment.runner import RunResult
+from ugvbench.experiment.spec import ExperimentSpec, PlannedRun, load_spec, plan_runs
 from ugvbench.experiment.store import ExperimentStore
 
 EPISODES = 100
@@ -150,15 +151,17 @@ def write_synthetic(
     variant_levels: Levels | None = None,
     cell_levels: dict[str, Levels] | None = None,
     variants: list[str] | None = None,
+    spec: ExperimentSpec | None = None,
 ) -> Path:
     """A synthetic store of the experiment's variants under ``root``: each method's final
     return near ``levels[m]``, reached with time constant ``taus[m]`` (default 15 episodes);
     ``budget`` is the episodes recorded in the manifest and in the tables (at least the
     fixture's 100; ``n_updates`` gradient steps), ``tag`` makes other run ids;
     ``variant_levels`` adds a level per variant, ``cell_levels[variant][method]`` one per
-    method in a variant; ``variants`` writes only those. Each run's manifest records a wall
-    time of one minute per UGV."""
-    spec = load_spec(experiment)
+    method in a variant; ``variants`` writes only those; ``spec`` (default the experiment's
+    own) makes the runs' configs. Each run's manifest records a wall time of one minute per
+    UGV."""
+    spec = spec or load_spec(experiment)
     store = ExperimentStore(root, experiment)
     store.check_schema(create=True)
     for variant in spec.variants:
@@ -167,10 +170,13 @@ def write_synthetic(
         env = env_config(variant.scenario, variant.env)
         for algorithm, level in levels.items():
             tau = (taus or {}).get(algorithm, 15.0)
+            # the spec's own configs (a report uses only the runs its spec makes)
+            planned = {
+                (r.variant, r.seed): r.config
+                for r in plan_runs(spec, scale, seeds=seeds, algorithms=[algorithm])
+            }
             for seed in range(seeds):
-                cfg = RunConfig(
-                    algorithm=algorithm, scenario=variant.scenario, seed=seed, episodes=budget
-                )
+                cfg = dataclasses.replace(planned[variant.name, seed], episodes=budget)
                 run_id = f"{experiment[:4]}-{variant.name}-{algorithm}-{seed}-{scale}{tag}"
                 run = PlannedRun(experiment, variant.name, algorithm, seed, cfg, run_id, scale)
                 ep, up, ev, tr = _tables(

@@ -79,7 +79,8 @@ def test_every_figure_and_the_claims_from_synthetic_results(full_results, tmp_pa
     assert [c.number for c in made.beyond] == [9, 10, 11]
     # claims 1-3 keep their verdicts under every reward setting (the same levels in each)
     table = md.split("### Claims 1-3 under other reward weights")[1].split("\n## ")[0]
-    assert "| claim | SPEC 5's weights | w_comm 0.25 | w_comm 1 | w_dist 0.5 | w_dist 2 |" in table
+    header = r"| claim | SPEC 5's weights | w\_comm 0.25 | w\_comm 1 | w\_dist 0.5 | w\_dist 2 |"
+    assert header in table  # (Markdown's metacharacters escaped: w\_comm shows as w_comm)
     assert table.count("kept: supported in every setting") == 3, table
     assert "flips" not in made.summary()
     # the reference policies: context of the claims (never rivals: scripted is above all)
@@ -90,7 +91,7 @@ def test_every_figure_and_the_claims_from_synthetic_results(full_results, tmp_pa
         "- generalisation-2",
         "- main-comparison",
     ]  # (the experiments in name order)
-    pattern = re.compile(r"zero action -?0\.\d+ \[.*scripted (29|30)\.\d \[")
+    pattern = re.compile(r"zero action -?0\.\d+ \\\[.*scripted (29|30)\.\d \\\[")
     assert all(pattern.search(i) for i in items), items
     # the validation section: our numbers converted, beside the published ones
     validation = md.split("## Validation on a public benchmark")[1].split("## Figures")[0]

@@ -86,7 +86,9 @@ def test_export_is_repeatable_and_drops_what_is_no_longer_exported(store, bundle
     for p in sorted(bundle.rglob("*")):
         if p.is_file():
             assert (again / p.relative_to(bundle)).read_bytes() == p.read_bytes(), p
-    export_bundle(store, again, ["main-comparison"])
+    with pytest.raises(StoreError, match="a results bundle already; --add adds"):
+        export_bundle(store, again, ["main-comparison"])
+    export_bundle(store, again, ["main-comparison"], replace=True)
     assert sorted(read_bundle(again)["experiments"]) == ["main-comparison"]
     assert not (again / "generalisation-1").exists()
     assert load_results(again, ["generalisation-1"]).get("generalisation-1") is None
@@ -232,13 +234,14 @@ def test_export_add_grows_a_bundle_into_the_export_of_both_stores(store, bundle,
     out = tmp_path / "grown"
     export_bundle(first, out)
     made = export_bundle(second, out, add=True)
-    assert made.added == {"main-comparison": MAIN, "generalisation-1": 3 * GEN1}  # seed 2; all of it
+    # seed 2 of main-comparison; all of generalisation-1
+    assert made.added == {"main-comparison": MAIN, "generalisation-1": 3 * GEN1}
     for p in sorted(bundle.rglob("*")):
         if p.is_file():
             assert (out / p.relative_to(bundle)).read_bytes() == p.read_bytes(), p
     again = export_bundle(second, out, add=True)  # nothing new: the same bundle
     assert set(again.added.values()) == {0} and again.bytes == made.bytes
-    replaced = export_bundle(second, tmp_path / "c")  # without --add: only the second store
+    replaced = export_bundle(second, out, replace=True)  # only the second store
     assert replaced.experiments["main-comparison"] == ("small", 2 * MAIN)
     assert "mobile-vs-fixed-bs" not in replaced.experiments
 

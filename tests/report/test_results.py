@@ -118,3 +118,26 @@ def test_row_counts_columns_and_manifest_fields_are_checked(write_results):
     manifest.write_text(json.dumps(data))
     with pytest.raises(StoreError, match=r"lacks \['resolved'\]"):
         load_results(root, ["generalisation-2"])
+
+
+def test_a_run_of_another_spec_of_the_same_name_is_refused_and_named(write_results, tmp_path):
+    """A user's copy of main-comparison with other reward weights stores its runs under the
+    same name: the report of the project's spec does not use them, and says which fields
+    differ (issue 31)."""
+    from ugvbench.experiment.spec import load_spec
+
+    spec = load_spec("main-comparison")
+    variant = spec.variants[0].model_copy(update={"env": {"w_comm": 50.0, "w_dist": 0.0}})
+    other = spec.model_copy(update={"variants": [variant]})
+    root = write_results("main-comparison", {"zero": 2306.7}, seeds=1, spec=other, tag="-x")
+    res = load_results(root, ["main-comparison"]).experiments["main-comparison"]
+    assert not res.available and len(res.foreign) == 1
+    lines = res.missing()
+    assert lines[0] == "main-comparison: no complete run stored at scale small"
+    assert "is not a run of this spec: made with env." in lines[1]
+    assert "env_overrides {'w_comm': 50.0, 'w_dist': 0.0} (the spec's {})" in lines[1]
+    assert "env.w_comm 50.0 (the spec's 0.5)" in lines[1] and lines[1].endswith("not used")
+    write_results("main-comparison", {"zero": 0.0}, seeds=1)  # the spec's own run
+    res = load_results(root, ["main-comparison"]).experiments["main-comparison"]
+    assert [m["algorithm"] for m in res.manifests] == ["zero"] and len(res.foreign) == 1
+    assert res.evals["return"].abs().max() < 100  # not the other spec's 2306.7

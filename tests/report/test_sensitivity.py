@@ -67,7 +67,7 @@ def test_a_verdict_that_flips_is_said_in_the_summary_and_the_readme(write_result
     assert "Claim 1's verdict flips with the reward weights" in made.summary()
     text = (tmp_path / "report" / "report.md").read_text()
     assert (
-        "Claim 1's verdict flips" in text and "| claim | SPEC 5's weights | w_comm 0.25 |" in text
+        "Claim 1's verdict flips" in text and r"| claim | SPEC 5's weights | w\_comm 0.25 |" in text
     )
     assert "Claim 1's verdict flips" in readme_block(made, "results", "fig06.png")
 

@@ -88,8 +88,10 @@ def test_other_local_ratios_and_mixed_arguments_are_refused_by_name(spread):
         validation_rows(load_experiment(spread, EXPERIMENT))
     _set_env(spread, "local_ratio", 0.5)
     _set_env(spread, "N", 4, only_first=True)
-    with pytest.raises(ValueError, match="different environment arguments"):
-        converted_evals(load_experiment(spread, EXPERIMENT))
+    # a run of other arguments than the spec's is not one of its runs: refused, and named
+    res = load_experiment(spread, EXPERIMENT)
+    assert len(res.foreign) == 1 and "env.N 4 (the spec's 3)" in res.foreign[0][1]
+    converted_evals(res)  # the spec's runs alone: one set of arguments
 
 
 def test_the_figure_draws_both_panels_with_the_references(spread):

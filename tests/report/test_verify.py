@@ -31,9 +31,12 @@ def test_a_real_run_made_again_reproduces_the_bundle_to_the_bit(tmp_path):
     checked = verify_bundle(tmp_path / "bundle", second)
     assert len(checked.runs) == 1 and checked.equal
     details = {c.table: c.detail for c in checked.runs[0].checks}
-    assert set(details) == {"config", "episodes", "updates", "evals", "trajectories", "policies"}
+    kinds = {"store", "config", "episodes", "updates", "evals", "trajectories", "policies"}
+    assert set(details) == kinds
     for kind in ("updates", "evals", "trajectories", "policies"):
-        assert details[kind].startswith("identical to the original run's file"), details
+        assert details[kind].startswith("identical to the original run's"), details
+    for kind in ("updates", "evals", "trajectories"):
+        assert "equal at the bundle's resolution" in details[kind], details
     assert "wall_s aside" in details["episodes"]
     assert any("not a run of the bundle" in n for n in checked.notes)
 
@@ -113,3 +116,101 @@ def test_cli_verify_exit_status_and_advice(pair, tmp_path):
     assert r.exit_code == 2 and "not an experiment of the bundle" in r.output
     r = runner.invoke(app, ["verify", str(same), "--results", str(same)])
     assert r.exit_code == 2 and "unreadable bundle file" in r.output
+
+
+def _rehash(store: ExperimentStore, run_id: str, kind: str, data: bytes) -> None:
+    """Write ``data`` as a run's file and make its manifest vouch for it: the sha256, the
+    size and the manifest's own digest recomputed, as a forger would."""
+    import json
+
+    from ugvbench.experiment.run_files import sha256_hex
+    from ugvbench.experiment.store import manifest_digest
+
+    store.path(kind, run_id).write_bytes(data)
+    path = store.path("manifests", run_id)
+    m = json.loads(path.read_text())
+    m["files"][kind] = {"sha256": sha256_hex(data), "bytes": len(data)}
+    m["digest"] = manifest_digest(m)
+    path.write_text(json.dumps(m))
+
+
+def _damage(store_root: Path, how: str) -> str:
+    """Damage one run of the store; its run id."""
+    import io
+
+    import pandas as pd
+
+    from ugvbench.experiment.run_files import parquet_bytes
+
+    store = ExperimentStore(store_root, "generalisation-2")
+    run_id = sorted(m["run_id"] for m in store.manifests())[0]
+    if how in ("flip-evals", "flip-policies"):
+        path = store.path(how.split("-")[1], run_id)
+        data = bytearray(path.read_bytes())
+        data[len(data) // 2] ^= 0x01
+        path.write_bytes(bytes(data))
+    elif how == "delete-trajectories":
+        store.path("trajectories", run_id).unlink()
+    elif how.startswith("rewrite-evals"):
+        df = pd.read_parquet(io.BytesIO(store.path("evals", run_id).read_bytes()))
+        df.loc[0, "return"] += 187.0
+        if how.endswith("rehashed"):
+            _rehash(store, run_id, "evals", parquet_bytes(df))
+        else:
+            store.path("evals", run_id).write_bytes(parquet_bytes(df))
+    return run_id
+
+
+@pytest.mark.parametrize(
+    ("how", "failing", "says"),
+    [
+        ("flip-evals", "store", "its content is not what the run stored"),
+        ("flip-policies", "store", "its content is not what the run stored"),
+        ("delete-trajectories", "store", "trajectories"),
+        ("rewrite-evals", "store", "its content is not what the run stored"),
+        ("rewrite-evals-rehashed", "evals", "sha256 differs from the original's"),
+    ],
+)
+def test_a_damaged_store_run_does_not_reproduce_the_bundle(pair, how, failing, says):
+    bundle, same, _ = pair
+    run_id = _damage(same, how)
+    checked = verify_bundle(bundle, same)
+    assert not checked.equal
+    bad = {r.run_id: r for r in checked.runs if not r.equal}
+    assert list(bad) == [run_id]
+    failed = {c.table: c.detail for c in bad[run_id].checks if not c.equal}
+    assert list(failed) == [failing] and says in failed[failing], failed
+
+
+def test_a_bundle_rewritten_with_its_hashes_recomputed_does_not_verify(pair):
+    """A bundle's value changed and every sha256 and digest recomputed: the rows compared
+    with the store's run say so."""
+    import json
+
+    from ugvbench.experiment.run_files import sha256_hex
+    from ugvbench.experiment.store import manifest_digest
+    from ugvbench.report.bundle import BUNDLE_FILE, _parquet
+
+    bundle, same, _ = pair
+    part = read_bundle_experiment(bundle, "generalisation-2")
+    evals = part.tables["evals"].copy()
+    evals.loc[0, "return"] += 187.0
+    data = _parquet(evals)
+    (bundle / "generalisation-2" / "evals.parquet").write_bytes(data)
+    meta = json.loads((bundle / BUNDLE_FILE).read_text())
+    meta["experiments"]["generalisation-2"]["files"]["evals"]["sha256"] = sha256_hex(data)
+    meta["experiments"]["generalisation-2"]["files"]["evals"]["bytes"] = len(data)
+    meta["digest"] = manifest_digest(meta)
+    (bundle / BUNDLE_FILE).write_text(json.dumps(meta))
+    checked = verify_bundle(bundle, same)
+    bad = [r for r in checked.runs if not r.equal]
+    assert [r.run_id for r in bad] == [evals.loc[0, "run_id"]]
+    detail = next(c.detail for c in bad[0].checks if not c.equal)
+    assert "identical to the original run's file" in detail and "differs: return (1 rows" in detail
+
+
+def test_verify_says_what_made_the_bundle_and_what_it_cannot_check(pair):
+    bundle, same, _ = pair
+    notes = verify_bundle(bundle, same).notes
+    assert any(n.startswith("the bundle was written by ugvbench") and "lock" in n for n in notes)
+    assert any(n.startswith("not checked: the episodes' wall-clock") for n in notes)

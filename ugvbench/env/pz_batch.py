@@ -66,7 +66,7 @@ class PettingZooBatch:
             raise PettingZooError(f"scenario: {self.module} has no parallel_env")
         try:
             self.envs = [mod.parallel_env(**kwargs) for _ in range(num_envs)]
-        except TypeError as exc:
+        except (TypeError, ValueError, AssertionError) as exc:  # the scenario's own checks
             raise PettingZooError(f"env: {self.module}.parallel_env({kwargs}): {exc}") from None
         first = self.envs[0]
         self.agents: list[str] = list(first.possible_agents)

@@ -35,8 +35,10 @@ import platformdirs
 from ugvbench.algos import registry
 from ugvbench.env import scenario_config
 from ugvbench.env.pz_batch import is_pettingzoo_scenario
+from ugvbench.experiment.run_files import WriteError, atomic_write
 from ugvbench.experiment.runner import batch_schedule
 from ugvbench.experiment.spec import PlannedRun
+from ugvbench.inputs import load_json
 
 __all__ = [
     "CALIBRATION_SCENARIO",
@@ -109,7 +111,7 @@ def _check(data: Any, path: Path) -> dict[str, Any]:
 
 def _read(path: Path) -> dict[str, Any]:
     try:
-        data = json.loads(path.read_text())
+        data = load_json(path.read_text())  # nesting bounded (ugvbench.inputs)
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise TimingsError(
             f"{path}: unreadable timings ({err}); rerun `ugvbench bench train --all --save`"
@@ -146,10 +148,11 @@ def save_timing(entry: dict[str, Any], method: str, path: Path | None = None) ->
     data["methods"] = dict(sorted(data["methods"].items()))
     data["machine"] = entry.get("machine", data.get("machine", {}))
     _check(data, path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
-    tmp.replace(path)
+    text = json.dumps(data, indent=2, sort_keys=True) + "\n"
+    try:  # a new temporary file renamed into place: never written through a planted link
+        atomic_write(path, lambda p: p.write_text(text))
+    except WriteError as err:
+        raise TimingsError(str(err)) from None
     return path
 
 

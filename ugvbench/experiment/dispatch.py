@@ -17,6 +17,7 @@ import io
 import multiprocessing as mp
 import os
 import signal
+import socket
 import time
 import traceback
 from collections import deque
@@ -31,7 +32,15 @@ import torch
 from ugvbench.experiment.runner import RunConfig, RunResult, run
 from ugvbench.experiment.spec import PlannedRun
 
-__all__ = ["LOCAL_HEAD", "LocalPool", "Outcome", "RayPool", "run_portable"]
+__all__ = [
+    "LOCAL_HEAD",
+    "RAY_PROBE_S",
+    "LocalPool",
+    "Outcome",
+    "RayPool",
+    "check_ray_address",
+    "run_portable",
+]
 
 
 @dataclass
@@ -197,15 +206,50 @@ LOCAL_HEAD: dict[str, Any] = {
 }
 
 
+#: Seconds a ``--ray-address`` has to accept a TCP connection before the sweep is refused.
+RAY_PROBE_S = 5.0
+
+
+def check_ray_address(address: str, timeout: float = RAY_PROBE_S) -> None:
+    """Refuse, within ``timeout`` seconds, a Ray address where nothing answers: ``ray.init``
+    would wait on it for minutes. ``HOST:PORT`` (``[::1]:PORT``) and ``ray://HOST:PORT`` are
+    probed with one TCP connection; ``auto`` and ``local`` are Ray's to resolve. A
+    :class:`RuntimeError` naming the address and what to do otherwise."""
+    if address in ("auto", "local"):
+        return
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    host = host.removeprefix("[").removesuffix("]")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65_536:
+        raise RuntimeError(
+            f"--ray-address {address!r}: not a Ray cluster's address; give HOST:PORT (e.g. "
+            "127.0.0.1:6379), ray://HOST:PORT or auto"
+        )
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            pass
+    except OSError as err:
+        why = (
+            f"nothing answered within {timeout:g} s"
+            if isinstance(err, TimeoutError)
+            else err.strerror or str(err)
+        )
+        raise RuntimeError(
+            f"--ray-address {address}: no Ray cluster answers there ({why}); start its head "
+            "(`ray start --head --port=PORT`) or leave --ray-address out to start a local Ray "
+            "(nothing was run)"
+        ) from None
+
+
 class RayPool:
     """The same runs as Ray tasks (one CPU each, no retries); results come back to the driver,
     which writes the store, so no shared file system is needed. Progress is per run.
 
-    ``address``: a running cluster (``HOST:PORT``, or ``auto``); None starts a new local Ray
-    head bound to 127.0.0.1 with its dashboard off (:data:`LOCAL_HEAD`), so nothing listens on
-    the machine's network interfaces. Every node needs ugvbench installed. A Ray cluster runs
-    whatever it is sent: keep it on a trusted network (Ray's token authentication, on by
-    default in recent releases, is one layer).
+    ``address``: a running cluster (``HOST:PORT``, or ``auto``; a sweep first checks that it
+    answers within :data:`RAY_PROBE_S` seconds, :func:`check_ray_address`); None starts a new
+    local Ray head bound to 127.0.0.1 with its dashboard off (:data:`LOCAL_HEAD`), so nothing
+    listens on the machine's network interfaces. Every node needs ugvbench installed. A Ray
+    cluster runs whatever it is sent: keep it on a trusted network (Ray's token
+    authentication, on by default in recent releases, is one layer).
     """
 
     def __init__(self, address: str | None = None) -> None:

@@ -4,9 +4,11 @@ and the file primitives the results store shares.
 Every file is serialised in memory first, then written to a temporary name in the same folder
 and renamed into place, so a killed process never leaves a half-written file under a final
 name, and a full disk is reported as "no space left on <folder>" (not as a serialiser's
-internal error) with what was stored before intact. Renaming replaces a symbolic link at the
-final name rather than writing through it. Weights are a plain state dict of tensors, loadable
-with ``torch.load(path, weights_only=True)``.
+internal error) with what was stored before intact. Renaming replaces a symbolic or hard link
+at the final name rather than writing through it, and a folder that is a symbolic link is
+refused (:func:`refuse_link`), so a link planted in an output folder never carries a write out
+of it. Weights are a plain state dict of tensors, loadable with
+``torch.load(path, weights_only=True)``.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ __all__ = [
     "load_policy",
     "parquet_bytes",
     "policy_bytes",
+    "refuse_link",
     "sha256_hex",
     "write_run_dir",
 ]
@@ -84,10 +87,32 @@ _FILE_MODE = _file_mode()
 TABLE_NAMES = ("episodes", "updates", "evals", "trajectories")
 
 
+def refuse_link(folder: Path) -> None:
+    """A folder ugvbench writes into must not be a symbolic link: a link planted where the
+    output goes (``results/report`` linked to a folder elsewhere) would carry every file
+    written there out of it. A :class:`WriteError` naming the folder and its target."""
+    folder = Path(folder)
+    if folder.is_symlink():
+        try:
+            target = f" (to {os.readlink(folder)})"
+        except OSError:
+            target = ""
+        raise WriteError(
+            f"{folder}: a symbolic link{target}; ugvbench writes only into a real folder, "
+            "never through a link: remove the link, or name the folder it points to "
+            "(nothing was written)"
+        )
+
+
 def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
     """Call ``write(tmp)`` on a temporary file next to ``path``, then rename it to ``path``;
-    an OS error (no space, no permission) is a :class:`WriteError` naming the folder."""
+    an OS error (no space, no permission) is a :class:`WriteError` naming the folder.
+
+    The temporary file is new (``mkstemp``), and the rename replaces whatever ``path`` was (a
+    symbolic or hard link planted there included) instead of writing through it; a folder
+    that is a symbolic link is refused (:func:`refuse_link`)."""
     tmp: str | None = None
+    refuse_link(path.parent)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -123,8 +148,10 @@ def atomic_write_bytes(path: Path, data: bytes) -> str:
 
 def check_writable(folder: Path) -> None:
     """Make ``folder`` if needed and check that a file can be created there, before any work
-    starts; a :class:`WriteError` naming the folder otherwise."""
+    starts; a :class:`WriteError` naming the folder otherwise (a symbolic link included:
+    :func:`refuse_link`)."""
     folder = Path(folder)
+    refuse_link(folder)
     if folder.exists() and not folder.is_dir():
         raise WriteError(f"{folder}: not a folder; give a folder to write into")
     try:

@@ -20,7 +20,6 @@ Tables (pandas DataFrames):
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -35,6 +34,7 @@ from ugvbench.algos.registry import get, make_config
 from ugvbench.config_values import FieldError, check_pettingzoo_args
 from ugvbench.env import scenario_config
 from ugvbench.env.pz_batch import is_pettingzoo_scenario
+from ugvbench.experiment.divergence import DivergedError, bounds_for, check_record, check_returns
 from ugvbench.experiment.envs import TRAJECTORY_COLUMNS, RunEnv, make_run_env
 
 __all__ = [
@@ -137,6 +137,8 @@ class _Loop:
             cfg.scenario, cfg.env_overrides, learner_cls.uses_discrete_actions(config)
         )
         self.learner: Learner = learner_cls(self.env.spec, config, cfg.seed)
+        #: how large a loss or return may grow before the run is diverged (divergence.py)
+        self.bounds = bounds_for(getattr(self.env, "env_config", None))
         # learn_s: the learner's observe and end_episodes calls; store_s (and store_steps, a
         # count): the observe calls that took no gradient step, the replay writes alone
         self.timing = {
@@ -180,7 +182,7 @@ class _Loop:
             obs = next_obs
             self.log_updates(records, hp, first + b)
         metrics = acc.result()
-        _check_returns(metrics["return"], first)
+        check_returns(metrics["return"], first, self.bounds)
         wall = time.perf_counter() - self.start
         for i in range(b):
             row = {"episode": first + i, **{k: float(v[i]) for k, v in metrics.items()}}
@@ -200,9 +202,10 @@ class _Loop:
     def log_updates(self, records: list[UpdateRecord], hp: dict[str, float], episode: int) -> None:
         """The update table's rows: each record with the transitions so far and ``hp`` (the
         hyperparameters in force for the batch), unless the record gives its step's own.
-        A non-finite loss is :class:`DivergedError` (``episode``: the batch's last)."""
+        A non-finite loss, or one beyond its bound (:mod:`ugvbench.experiment.divergence`), is
+        :class:`DivergedError` (``episode``: the batch's last)."""
         for r in records:
-            _check_record(r, episode)
+            check_record(r, episode, self.bounds)
             self.update_rows.append({**r, "transitions": self.learner.transitions, **hp, **r})
 
     def evaluate(self, after: int, round_: int, record_paths: bool = False) -> None:
@@ -223,42 +226,13 @@ class _Loop:
             acc.add(reward, info)
             self.record_paths(n, keep, t)
         metrics = acc.result()
-        _check_returns(metrics["return"], after, evaluation=True)
+        check_returns(metrics["return"], after, self.bounds, evaluation=True)
         for i in range(n):
             row = {"eval_round": round_, "after_episodes": after, "eval_episode": i}
             self.eval_rows.append({**row, **{k: float(v[i]) for k, v in metrics.items()}})
         self.timing["eval_s"] += time.perf_counter() - tick
         if self.on_evaluate is not None:
             self.on_evaluate(self.learner, self.env, after)
-
-
-class DivergedError(RuntimeError):
-    """A run whose losses or returns became non-finite: it is stored as failed, never as
-    complete."""
-
-
-def _check_returns(returns: np.ndarray, first: int, evaluation: bool = False) -> None:
-    """Training episodes ``first + 1 ..`` (or the evaluation after ``first`` episodes) must
-    have finite returns."""
-    bad = np.flatnonzero(~np.isfinite(returns))
-    if len(bad):
-        i = int(bad[0])
-        what = "an evaluation return" if evaluation else "the return"
-        raise DivergedError(
-            f"diverged at episode {first if evaluation else first + i + 1}: {what} is "
-            f"{returns[i]} (a non-finite action or reward); the run is stored as failed"
-        )
-
-
-def _check_record(record: UpdateRecord, episode: int) -> None:
-    """The critic's loss must be finite; any other value may be NaN (a loss the step did
-    not compute, e.g. TD3's delayed actor) but not infinite."""
-    for key, v in record.items():
-        if isinstance(v, float) and (math.isinf(v) or (key == "critic_loss" and v != v)):
-            raise DivergedError(
-                f"diverged at episode {episode}: {key} of agent {record.get('agent')} is {v} "
-                f"at gradient step {record.get('update')}; the run is stored as failed"
-            )
 
 
 def batch_schedule(episodes: int, num_envs: int, eval_every: int) -> list[tuple[int, bool]]:

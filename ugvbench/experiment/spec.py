@@ -27,6 +27,7 @@ from ugvbench.algos import registry
 from ugvbench.config_values import FieldError
 from ugvbench.experiment.envs import ENV_ERRORS, env_config
 from ugvbench.experiment.runner import RUN_LIMITS, RunConfig
+from ugvbench.inputs import load_toml
 
 __all__ = [
     "MAX_RUNS",
@@ -276,7 +277,7 @@ def load_spec(name_or_path: str) -> ExperimentSpec:
     except OSError as err:
         raise SpecError(f"{path}: cannot read the spec ({err.strerror})") from None
     try:
-        data = tomllib.loads(text)
+        data = load_toml(text)  # nesting bounded (ugvbench.inputs.MAX_DEPTH)
     except tomllib.TOMLDecodeError as err:
         raise SpecError(f"{path}: not valid TOML: {err}") from None
     try:

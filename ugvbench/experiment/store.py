@@ -33,7 +33,9 @@ What is verified, and when (docs: the README's "The results store"):
 
 Names become paths only once validated (experiment names and run ids are slugs); the store's
 folders and files are never symbolic links (the lock is opened with ``O_NOFOLLOW``, files are
-read with it), so a link planted in a results folder cannot redirect a write or a read.
+read with it; a lock that is a hard link or another user's file is refused; every other file is
+written to a new temporary name and renamed over whatever was there), so a link planted in a
+results folder cannot redirect a write or a read.
 """
 
 from __future__ import annotations
@@ -48,9 +50,10 @@ import re
 import socket
 import stat
 import subprocess
+import typing
 from collections.abc import Collection, Iterator, Mapping
-from contextlib import contextmanager
-from dataclasses import dataclass
+from contextlib import contextmanager, suppress
+from dataclasses import dataclass, fields
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -72,8 +75,9 @@ from ugvbench.experiment.run_files import (
     policy_bytes,
     sha256_hex,
 )
-from ugvbench.experiment.runner import RunResult
+from ugvbench.experiment.runner import RUN_LIMITS, RunConfig, RunResult
 from ugvbench.experiment.spec import PlannedRun, valid_name
+from ugvbench.inputs import load_json
 from ugvbench.lockfile import lock_provenance
 from ugvbench.simd import numpy_dispatch, torch_dispatch
 
@@ -149,9 +153,10 @@ RUN_OPTIONAL = frozenset(BS_METRICS)
 
 
 def is_bundle(root: Path) -> bool:
-    """Whether ``root`` is a results bundle (holds :data:`BUNDLE_FILE`, even as a link)."""
+    """Whether ``root`` is a results bundle (holds :data:`BUNDLE_FILE`, even as a link, or
+    the commit of a first export that was stopped before it was renamed into place)."""
     p = Path(root) / BUNDLE_FILE
-    return p.exists() or p.is_symlink()
+    return p.exists() or p.is_symlink() or (Path(root) / f".{BUNDLE_FILE}.commit").exists()
 
 
 class LockedError(StoreError):
@@ -292,7 +297,7 @@ class ExperimentStore:
         marker = self.dir / "store.json"
         if marker.exists() or marker.is_symlink():
             try:
-                data = json.loads(read_regular(marker))
+                data = load_json(read_regular(marker))  # nesting bounded (ugvbench.inputs)
             except (OSError, ValueError) as err:
                 raise StoreError(f"{marker}: unreadable store marker ({err})") from None
             schema = data.get("schema") if isinstance(data, dict) else None
@@ -310,7 +315,8 @@ class ExperimentStore:
     @contextmanager
     def lock(self) -> Iterator[None]:
         """Hold the folder's lock, or raise :class:`LockedError` at once. The lock file is
-        opened without following a symbolic link and must be a regular file."""
+        opened without following a symbolic link and must be a regular file of this user with
+        one name (a hard link to another file is refused before anything is written)."""
         self._check_folder()
         path = self.dir / ".lock"
         try:
@@ -328,8 +334,21 @@ class ExperimentStore:
                 "choose another --results folder (nothing was run)"
             ) from None
         try:
-            if not stat.S_ISREG(os.fstat(fd).st_mode):
+            info = os.fstat(fd)
+            if not stat.S_ISREG(info.st_mode):
                 raise StoreError(f"{path}: not a regular file; remove it")
+            if info.st_nlink > 1 or info.st_uid != os.geteuid():
+                # a hard link (O_NOFOLLOW stops symbolic ones only) or another user's file:
+                # writing our pid into it would write into a file outside the store
+                why = (
+                    f"a hard link ({info.st_nlink} names for one file)"
+                    if info.st_nlink > 1
+                    else f"owned by another user (uid {info.st_uid})"
+                )
+                raise StoreError(
+                    f"{path}: {why}; the lock must be this folder's own file: remove it "
+                    "(`rm` removes only the name), then run again (nothing was written)"
+                )
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -356,7 +375,7 @@ class ExperimentStore:
     def _load_manifest(self, path: Path) -> tuple[dict[str, Any] | None, str]:
         """A manifest file's object, or None and why it is not one of this folder's."""
         try:
-            m = json.loads(read_regular(path))
+            m = load_json(read_regular(path))  # nesting bounded (ugvbench.inputs)
         except FileNotFoundError:
             return None, "missing"
         except (OSError, ValueError, StoreError) as err:
@@ -379,6 +398,7 @@ class ExperimentStore:
     def check(self, run_id: str, verify: bool = True) -> RunState:
         """The stored state of a run; with ``verify``, every file is hashed against its
         manifest (otherwise only its size is compared)."""
+        self._recover(run_id)
         m, why = self._load_manifest(self.path("manifests", run_id))
         if m is None:
             return RunState("missing") if why == "missing" else RunState("partial", why)
@@ -430,8 +450,9 @@ class ExperimentStore:
         }
 
     def write_run(self, run: PlannedRun, result: RunResult, started: str) -> None:
-        """Store a finished run: tables, weights, then the manifest that marks it complete and
-        records each file's sha256 and size."""
+        """Store a finished run: tables, weights, and the manifest that marks it complete and
+        records each file's sha256 and size, all replacing a run stored before in one step
+        (:meth:`_replace_run`)."""
         self._check_folder()
         labels = run.labels()
         rows, files, blobs = {}, {}, {}
@@ -441,8 +462,7 @@ class ExperimentStore:
             rows[table] = len(df)
         blobs["policies"] = policy_bytes(result.policy)
         for kind, data in blobs.items():
-            digest = atomic_write_bytes(self.path(kind, run.run_id), data)
-            files[kind] = {"sha256": digest, "bytes": len(data)}
+            files[kind] = {"sha256": sha256_hex(data), "bytes": len(data)}
         manifest = {
             **self._base_manifest(run, started),
             "status": "complete",
@@ -452,18 +472,96 @@ class ExperimentStore:
             "resolved": result.config,
             "timing": result.timing,
         }
-        self._write_manifest(run.run_id, manifest)
+        self._replace_run(run.run_id, blobs, self._manifest_bytes(manifest))
 
     def write_failure(self, run: PlannedRun, error: str, started: str) -> None:
         """Record a failed run (its error text); its tables, if any, are not trusted."""
         manifest = {**self._base_manifest(run, started), "status": "failed", "error": error}
-        self._write_manifest(run.run_id, manifest)
+        self._recover(run.run_id)
+        atomic_write_bytes(self.path("manifests", run.run_id), self._manifest_bytes(manifest))
 
-    def _write_manifest(self, run_id: str, manifest: dict[str, Any]) -> None:
+    @staticmethod
+    def _manifest_bytes(manifest: dict[str, Any]) -> bytes:
         manifest = json.loads(json.dumps(manifest, default=str))  # as it will read back
         manifest["digest"] = manifest_digest(manifest)
-        text = json.dumps(manifest, indent=2, sort_keys=True)
-        atomic_write_bytes(self.path("manifests", run_id), text.encode())
+        return json.dumps(manifest, indent=2, sort_keys=True).encode()
+
+    # --- replacing a run in one step -------------------------------------------------------
+    def _staged(self, kind: str, run_id: str) -> Path:
+        """Where a run's new file waits until its replace is committed (hidden: never read)."""
+        p = self.path(kind, run_id)
+        return p.with_name(f".{p.name}.staged")
+
+    def _commit(self, run_id: str) -> Path:
+        """The new manifest of a committed replace, until its files are all in place."""
+        p = self.path("manifests", run_id)
+        return p.with_name(f".{p.name}.commit")
+
+    def _replace_run(self, run_id: str, blobs: dict[str, bytes], manifest: bytes) -> None:
+        """Write a run's files so that a kill, a signal or a full disk at any moment leaves the
+        run stored before (if any) or the new one, complete, never neither:
+
+        1. every new file is written beside its final name (``.NAME.staged``; the old run is
+           untouched, and an error here removes them and leaves it intact);
+        2. the new manifest is written as ``.RUNID.json.commit``: one rename, the commit;
+        3. the staged files are renamed into place, the manifest last (:meth:`_recover`).
+
+        A process that stops within 3 leaves the commit: the next reader of the folder
+        (:meth:`manifests`, :meth:`check`) finishes the renames before it reads anything."""
+        self._recover(run_id)
+        self._clear_stale(run_id)
+        staged = [self._staged(kind, run_id) for kind in blobs]
+        try:
+            for kind, path in zip(blobs, staged, strict=True):
+                atomic_write_bytes(path, blobs[kind])
+            atomic_write_bytes(self._commit(run_id), manifest)  # the commit
+        except BaseException:
+            if not os.path.lexists(self._commit(run_id)):
+                for path in staged:
+                    path.unlink(missing_ok=True)
+            raise
+        self._recover(run_id)
+
+    def _clear_stale(self, run_id: str) -> None:
+        """Remove what a writer of ``run_id`` killed before its commit left: staged files and
+        temporary files (hidden names, never read; only this run's own)."""
+        for kind in KINDS:
+            final, staged = self.path(kind, run_id), self._staged(kind, run_id)
+            names = [f".{final.name}.*.tmp", f".{staged.name}.*.tmp", staged.name]
+            if kind == "manifests":
+                names.append(f".{self._commit(run_id).name}.*.tmp")
+            for pattern in names:
+                for p in final.parent.glob(pattern) if final.parent.is_dir() else ():
+                    p.unlink(missing_ok=True)
+
+    def _recover(self, run_id: str) -> None:
+        """Finish a committed replace of ``run_id`` (:meth:`_replace_run`): its staged files
+        into place, then its manifest; nothing to do without a commit. Idempotent, so that
+        a reader and the writer may both do it."""
+        commit = self._commit(run_id)
+        if not os.path.lexists(commit):
+            return
+        try:
+            # a file not there is in place already (moved by another reader, or before a stop)
+            for kind in KINDS[:-1]:
+                with suppress(FileNotFoundError):
+                    os.replace(self._staged(kind, run_id), self.path(kind, run_id))
+            with suppress(FileNotFoundError):
+                os.replace(commit, self.path("manifests", run_id))
+        except OSError as err:
+            raise StoreError(
+                f"{commit}: run {run_id} was being replaced when its writer stopped, and its "
+                f"new files cannot be moved into place here ({err.strerror or err}); run "
+                f"`ugvbench status --results {self.root}` where the folder is writable"
+            ) from None
+
+    def _recover_all(self) -> None:
+        """Finish every committed replace of the folder (:meth:`_recover`)."""
+        folder = self.dir / "manifests"
+        for p in sorted(folder.glob(".*.json.commit")) if folder.is_dir() else ():
+            run_id = p.name[1 : -len(".json.commit")]
+            if RUN_ID.match(run_id):
+                self._recover(run_id)
 
     def manifests(self, strict: bool = False) -> list[dict[str, Any]]:
         """Every manifest of this folder's runs. One that is unreadable, not a JSON object, of
@@ -473,6 +571,7 @@ class ExperimentStore:
         out = []
         self.skipped = {}
         self._check_folder()
+        self._recover_all()
         for p in sorted((self.dir / "manifests").glob("*.json")):
             if p.name.startswith(".") or not RUN_ID.match(p.stem):
                 self.skipped[p] = "not a run manifest's name"
@@ -631,9 +730,81 @@ def with_reward_version(m: dict[str, Any]) -> dict[str, Any]:
     return {**m, "resolved": resolved, "run_config": run(m.get("run_config"))}
 
 
+#: The versions every manifest records (as text); others (SIMD targets) may be of any type.
+VERSION_FIELDS = ("python", "torch", "numpy", "ugvbench")
+#: The resolved config's parts, each an object; a complete run's has its environment's.
+RESOLVED_PARTS = ("run", "env", "algorithm")
+
+
+def _structure_problem(m: dict[str, Any]) -> str:
+    """Why the structured fields of a manifest are not what this version writes ("" if they
+    are): ``versions`` an object of :data:`VERSION_FIELDS` as text, ``run_config`` an object
+    with every :class:`RunConfig` field of its type and within
+    :data:`~ugvbench.experiment.runner.RUN_LIMITS`, ``resolved`` an object of objects
+    (:data:`RESOLVED_PARTS`), ``rows`` counts and ``timing`` an object. Checked where present;
+    :data:`COMPLETE_FIELDS` says which a complete run must have."""
+    versions = m.get("versions", {})
+    if "versions" in m and (
+        not isinstance(versions, dict)
+        or not all(isinstance(versions.get(k), str) for k in VERSION_FIELDS)
+    ):
+        return f"its versions {_brief(versions)} are not {list(VERSION_FIELDS)} -> version text"
+    if "run_config" in m:
+        config = m["run_config"]
+        if not isinstance(config, dict):
+            return f"its run_config {_brief(config)} is not an object of RunConfig's fields"
+        for f in fields(RunConfig):
+            kind = typing.get_origin(_RUN_CONFIG_HINTS[f.name]) or _RUN_CONFIG_HINTS[f.name]
+            value = config.get(f.name)
+            if not isinstance(value, kind) or isinstance(value, bool):
+                return f"its run_config.{f.name} {_brief(value)} is not a {kind.__name__}"
+            low, high = RUN_LIMITS.get(f.name, (None, None))
+            if low is not None and not low <= value <= high:
+                return f"its run_config.{f.name} {value!r} does not lie in [{low}, {high}]"
+    resolved = m.get("resolved", {})
+    if "resolved" in m and (
+        not isinstance(resolved, dict)
+        or not all(isinstance(resolved.get(k, {}), dict) for k in RESOLVED_PARTS)
+        or (m.get("status") == "complete" and "env" not in resolved)
+    ):
+        return f"its resolved config {_brief(resolved)} is not an object of {list(RESOLVED_PARTS)}"
+    rows = m.get("rows", {})
+    if not isinstance(rows, dict) or not all(
+        isinstance(v, int) and not isinstance(v, bool) for v in rows.values()
+    ):
+        return "its rows are not a table -> count object"
+    for key, kinds in _OTHER_TYPES.items():
+        if key in m and (not isinstance(m[key], kinds) or isinstance(m[key], bool)):
+            names = " or ".join("null" if k is type(None) else k.__name__ for k in kinds)
+            return f"its {key} {_brief(m[key])} is not a {names}"
+    return ""
+
+
+_RUN_CONFIG_HINTS = typing.get_type_hints(RunConfig)
+#: The types of the other fields a manifest may have (checked where present).
+_OTHER_TYPES: dict[str, tuple[type, ...]] = {
+    "timing": (dict,),
+    "variant": (str,),
+    "scale": (str,),
+    "started": (str,),
+    "ended": (str,),
+    "host": (str,),
+    "schema": (int,),
+    "git_commit": (str, type(None)),
+    "error": (str, type(None)),
+    "lock": (dict, type(None)),
+}
+
+
+def _brief(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else f"{text[:57]}..."
+
+
 def manifest_problem(m: dict[str, Any]) -> str:
     """Why a manifest is not one this version wrote ("" if it is): a field missing or of
-    another type, a digest that its content does not give (the manifest was edited), or a
+    another type (:func:`_structure_problem`: its versions, run config, resolved config,
+    rows, timing), a digest that its content does not give (the manifest was edited), or a
     method or seed that its run config contradicts."""
     need = MANIFEST_FIELDS + (COMPLETE_FIELDS if m.get("status") == "complete" else ())
     lacking = [k for k in need if k not in m]
@@ -647,6 +818,9 @@ def manifest_problem(m: dict[str, Any]) -> str:
             "its content is not what the run wrote (the digest of the manifest does not "
             "match: it was edited after the run)"
         )
+    why = _structure_problem(m)
+    if why:
+        return why
     config = m.get("run_config")
     if isinstance(config, dict):
         for key in ("algorithm", "seed"):

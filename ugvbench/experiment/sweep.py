@@ -28,7 +28,7 @@ from rich.progress import (
 )
 
 from ugvbench.experiment.cost import TimingsError, load_timings, longest_first
-from ugvbench.experiment.dispatch import LocalPool, Outcome, RayPool
+from ugvbench.experiment.dispatch import LocalPool, Outcome, RayPool, check_ray_address
 from ugvbench.experiment.run_files import check_writable
 from ugvbench.experiment.spec import PlannedRun
 from ugvbench.experiment.store import ExperimentStore, RunState
@@ -68,6 +68,8 @@ def run_sweep(
     """Run what is not stored yet; see the module docstring. ``backend``: local or ray."""
     if backend not in ("local", "ray"):
         raise ValueError(f"--backend: unknown backend {backend!r}; choose local or ray")
+    if backend == "ray" and ray_address and runs:
+        check_ray_address(ray_address)  # seconds, before the store is touched (not a hang)
     console = console or Console()
     report = SweepReport()
     if not runs:

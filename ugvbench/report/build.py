@@ -25,7 +25,16 @@ from ugvbench.experiment.store import reward_version
 from ugvbench.report.behaviour import behaviour
 from ugvbench.report.beyond import BEYOND_FIGURES, check_beyond, frozen_genome_check
 from ugvbench.report.claims import VERDICT_RULE, ClaimResult, Verdict, check_claims
-from ugvbench.report.document import Bullets, Document, Heading, Image, Paragraph, Table
+from ugvbench.report.document import (
+    Bullets,
+    Code,
+    Document,
+    Heading,
+    Image,
+    Paragraph,
+    Strong,
+    Table,
+)
 from ugvbench.report.figures import FIGURES, MissingData
 from ugvbench.report.radio_figures import FIG_RADIO_MAP, FIG_SITE_LAYOUT, write_radio_figures
 from ugvbench.report.results import (
@@ -645,14 +654,23 @@ def readme_block(made: ReportOutput, results: str, figure: str) -> str:
     doc = Document()
     doc.add(
         Paragraph(
-            f"Read from `ugvbench report --results {results}` (reward version "
-            f"{made.reward_versions}). {made.summary()}"
+            (
+                "Read from ",
+                Code(f"ugvbench report --results {results}"),
+                f" (reward version {made.reward_versions}). {made.summary()}",
+            )
         ),
         Paragraph(VERDICT_RULE),
         Table(
             ["#", "experiment", "the paper says", "we measured (IQM [95% interval])", "verdict"],
             [
-                [str(c.number), c.experiment, c.paper, c.result, f"**{c.verdict}**: {c.reason}"]
+                [
+                    str(c.number),
+                    c.experiment,
+                    c.paper,
+                    c.result,
+                    (Strong(str(c.verdict)), f": {c.reason}"),
+                ]
                 for c in made.claims
             ],
         ),

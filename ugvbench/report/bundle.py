@@ -6,7 +6,8 @@ runs it uses, one per seed, and those it lists as failed or superseded) with the
 tables at the report's resolution (:mod:`ugvbench.report.windows`), and ``ugvbench report
 --results BUNDLE`` reads the bundle as it reads a store. Layout::
 
-    <bundle>/bundle.json                  format, windows, ugvbench version and commit; per
+    <bundle>/bundle.json                  format, windows, ugvbench version, commit and lock
+                                          (:func:`~ugvbench.lockfile.lock_provenance`); per
                                           experiment its scale and each file's sha256, bytes
                                           and rows; the digest of this file itself
     <bundle>/<experiment>/manifests.json  the runs' manifests, whole (their own digests and
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -54,6 +56,8 @@ from ugvbench.experiment.store import (
     mislabelled,
     read_regular,
 )
+from ugvbench.inputs import load_json
+from ugvbench.lockfile import lock_provenance
 from ugvbench.report.windows import EPISODE_SPREADS, EPISODE_WINDOWS, ROWS, UPDATE_WINDOWS
 
 __all__ = [
@@ -64,8 +68,10 @@ __all__ = [
     "bundled_run_ids",
     "experiment_files",
     "is_bundle",
+    "is_leftover",
     "read_bundle",
     "read_bundle_experiment",
+    "recover_bundle",
     "write_bundle",
 ]
 
@@ -117,58 +123,139 @@ def _parquet(df: pd.DataFrame) -> bytes:
     return buf.getvalue()
 
 
+_COMMIT = f".{BUNDLE_FILE}.commit"
+_STAGED = ".staged"
+
+
+def _staged(path: Path) -> Path:
+    return path.with_name(f".{path.name}{_STAGED}")
+
+
 def write_bundle(out: Path, experiments: list[BundleExperiment]) -> Path:
-    """Write ``experiments`` as a bundle at ``out`` (files first, ``bundle.json`` last); the
-    same inputs give the same bytes. Returns the path of ``bundle.json``."""
+    """Write ``experiments`` as the bundle at ``out``, replacing what it held in one step; the
+    same inputs give the same bytes. Returns the path of ``bundle.json``.
+
+    Every file is written beside its final name first (``.NAME.staged``; the bundle there
+    before is untouched, and an error removes them), then the new ``bundle.json`` as
+    ``.bundle.json.commit`` (one rename: the commit), then the staged files are renamed into
+    place, an earlier bundle's experiments not written now are removed, and ``bundle.json``
+    is renamed last (:func:`recover_bundle`, which a reader that finds a commit runs first).
+    So a kill, a signal or a full disk at any moment leaves the bundle before or the new
+    one, never neither. Other files of the folder (its ``report/``, ``experiments/``) stay."""
     out = Path(out)
     check_writable(out)
-    before = set(read_bundle(out)["experiments"]) if is_bundle(out) else set()
+    recover_bundle(out)
+    _clear_leftovers(out)
     entries: dict[str, Any] = {}
-    for exp in experiments:
-        if not valid_name(exp.name):
-            raise StoreError(f"{exp.name!r}: not an experiment name; refusing to build a path")
-        folder = out / exp.name
-        files: dict[str, Any] = {}
-        for table in TABLES:
-            df = exp.tables[table][bundle_columns(table)].reset_index(drop=True)
-            data = _parquet(df)
-            digest = atomic_write_bytes(folder / f"{table}.parquet", data)
-            files[table] = {"sha256": digest, "bytes": len(data), "rows": len(df)}
-        manifests = {
-            "experiment": exp.name,
-            "scale": exp.scale,
-            "runs": sorted(exp.runs, key=lambda m: m["run_id"]),
-            "failed": sorted(exp.failed, key=lambda m: m["run_id"]),
-            "superseded": sorted(exp.superseded, key=lambda m: m["run_id"]),
-            "other_scales": dict(sorted(exp.other_scales.items())),
+    staged: list[Path] = []
+    try:
+        for exp in experiments:
+            if not valid_name(exp.name):
+                raise StoreError(f"{exp.name!r}: not an experiment name; refusing to build a path")
+            folder = out / exp.name
+            files: dict[str, Any] = {}
+            for table in TABLES:
+                df = exp.tables[table][bundle_columns(table)].reset_index(drop=True)
+                data = _parquet(df)
+                staged.append(_staged(folder / f"{table}.parquet"))
+                digest = atomic_write_bytes(staged[-1], data)
+                files[table] = {"sha256": digest, "bytes": len(data), "rows": len(df)}
+            manifests = {
+                "experiment": exp.name,
+                "scale": exp.scale,
+                "runs": sorted(exp.runs, key=lambda m: m["run_id"]),
+                "failed": sorted(exp.failed, key=lambda m: m["run_id"]),
+                "superseded": sorted(exp.superseded, key=lambda m: m["run_id"]),
+                "other_scales": dict(sorted(exp.other_scales.items())),
+            }
+            data = _json_bytes(manifests)
+            staged.append(_staged(folder / _MANIFESTS))
+            files["manifests"] = {"sha256": atomic_write_bytes(staged[-1], data)}
+            files["manifests"]["bytes"] = len(data)
+            entries[exp.name] = {"scale": exp.scale, "runs": len(exp.runs), "files": files}
+        meta: dict[str, Any] = {
+            "format": FORMAT,
+            "windows": _WINDOWS,
+            "ugvbench": __version__,
+            "git_commit": git_commit(),
+            "lock": lock_provenance(),
+            "experiments": dict(sorted(entries.items())),
         }
-        data = _json_bytes(manifests)
-        files["manifests"] = {"sha256": atomic_write_bytes(folder / _MANIFESTS, data)}
-        files["manifests"]["bytes"] = len(data)
-        entries[exp.name] = {"scale": exp.scale, "runs": len(exp.runs), "files": files}
-    meta: dict[str, Any] = {
-        "format": FORMAT,
-        "windows": _WINDOWS,
-        "ugvbench": __version__,
-        "git_commit": git_commit(),
-        "experiments": dict(sorted(entries.items())),
-    }
-    meta["digest"] = manifest_digest(meta)
-    path = out / BUNDLE_FILE
-    atomic_write_bytes(path, _json_bytes(meta))
-    for name in sorted(before - set(entries)):  # an earlier bundle's experiments, not exported now
-        for f in experiment_files(name):
-            (out / f).unlink(missing_ok=True)
-        if (out / name).is_dir() and not any((out / name).iterdir()):
-            (out / name).rmdir()
-    return path
+        meta["digest"] = manifest_digest(meta)
+        atomic_write_bytes(out / _COMMIT, _json_bytes(meta))  # the commit
+    except BaseException:
+        if not (out / _COMMIT).exists():
+            for path in staged:
+                path.unlink(missing_ok=True)
+        raise
+    recover_bundle(out)
+    return out / BUNDLE_FILE
 
 
-def read_bundle(root: Path) -> dict[str, Any]:
-    """``bundle.json``, checked: a JSON object of this format whose digest its content gives."""
+def _clear_leftovers(root: Path) -> None:
+    """Remove what a write stopped before its commit left in the bundle's folder and its
+    experiments' folders (staged and temporary files: hidden names, never read)."""
+    for folder in (root, *(d for d in root.iterdir() if d.is_dir() and not d.is_symlink())):
+        for p in folder.iterdir():
+            if p.is_file() and not p.is_symlink() and is_leftover(p) and p.name != _COMMIT:
+                p.unlink()
+
+
+def recover_bundle(root: Path) -> bool:
+    """Finish a committed replace of the bundle at ``root`` (:func:`write_bundle`): its staged
+    files into place, the earlier bundle's experiments that the new one lacks removed, its
+    ``bundle.json`` last. Idempotent; False if there was nothing to finish."""
+    root = Path(root)
+    commit = root / _COMMIT
+    if not commit.exists():
+        return False
+    try:
+        meta = load_json(read_regular(commit))
+        names = [n for n in meta["experiments"] if valid_name(n)]
+    except (OSError, ValueError, KeyError, TypeError, StoreError) as err:
+        raise StoreError(
+            f"{commit}: a replace of this bundle was stopped and its record is unreadable "
+            f"({err}); export the bundle again"
+        ) from None
+    try:
+        for name in names:
+            for f in experiment_files(name):
+                if _staged(root / f).exists():
+                    os.replace(_staged(root / f), root / f)
+        before = (root / BUNDLE_FILE).exists()
+        old = read_bundle(root, recover=False)["experiments"] if before else {}
+        for name in sorted(set(old) - set(names)):  # an earlier bundle's, not exported now
+            for f in experiment_files(name):
+                (root / f).unlink(missing_ok=True)
+            if (root / name).is_dir() and not any((root / name).iterdir()):
+                (root / name).rmdir()
+        os.replace(commit, root / BUNDLE_FILE)
+    except OSError as err:
+        raise StoreError(
+            f"{root}: a replace of this bundle was stopped, and its new files cannot be moved "
+            f"into place here ({err.strerror or err}); run `ugvbench status --results {root}` "
+            "where the folder is writable"
+        ) from None
+    return True
+
+
+def is_leftover(path: Path) -> bool:
+    """Whether ``path`` is what a stopped :func:`write_bundle` leaves (a staged, temporary or
+    commit file, or a folder of them): a folder holding only such things is empty for it."""
+    if path.is_dir() and not path.is_symlink():
+        return all(is_leftover(p) for p in path.iterdir())
+    name = path.name
+    return name.startswith(".") and (name.endswith((_STAGED, ".tmp")) or name == _COMMIT)
+
+
+def read_bundle(root: Path, recover: bool = True) -> dict[str, Any]:
+    """``bundle.json``, checked: a JSON object of this format whose digest its content gives;
+    a replace that was stopped after its commit is finished first (:func:`recover_bundle`)."""
+    if recover:
+        recover_bundle(root)
     path = Path(root) / BUNDLE_FILE
     try:
-        meta = json.loads(read_regular(path))
+        meta = load_json(read_regular(path))  # nesting bounded (ugvbench.inputs)
     except (OSError, ValueError) as err:
         raise StoreError(f"{path}: unreadable bundle file ({err})") from None
     if not isinstance(meta, dict) or not isinstance(meta.get("experiments"), dict):
@@ -236,7 +323,7 @@ def read_bundle_experiment(root: Path, name: str) -> BundleExperiment | None:
         raise StoreError(f"{Path(root) / BUNDLE_FILE}: {name}: not the bundle's files")
     mpath = folder / _MANIFESTS
     try:
-        doc = json.loads(_read_file(mpath, files["manifests"]))
+        doc = load_json(_read_file(mpath, files["manifests"]))  # nesting bounded
     except ValueError as err:
         raise StoreError(f"{mpath}: unreadable ({err})") from None
     if not isinstance(doc, dict) or doc.get("experiment") != name:

@@ -21,6 +21,7 @@ from ugvbench.report.bundle import (
     BundleExperiment,
     experiment_files,
     is_bundle,
+    is_leftover,
     read_bundle,
     read_bundle_experiment,
     write_bundle,
@@ -48,23 +49,32 @@ def export_bundle(
     experiments: Sequence[str] | None = None,
     scale: str | None = None,
     add: bool = False,
+    replace: bool = False,
 ) -> ExportSummary:
     """Write the bundle of the store at ``results`` into ``out``: the ``experiments`` (default:
     every spec that has complete runs there) at ``scale`` (default: the largest stored per
-    experiment). ``out`` may be a bundle already: it is rewritten, and the experiments it held
-    that are not exported now are removed from it; with ``add`` it keeps all it holds and the
-    store's runs are added to it (:func:`add_runs`). It may not be a store or another folder."""
+    experiment). ``out`` may be a bundle already only with ``add`` (it keeps all it holds and
+    the store's runs are added to it: :func:`add_runs`) or ``replace`` (it is replaced whole,
+    the experiments it held that are not exported now removed); either way in one step
+    (:func:`~ugvbench.report.bundle.write_bundle`). It may not be a store or another folder."""
     results, out = Path(results), Path(out)
     if is_bundle(results):
         raise StoreError(f"{results}: a bundle already; export reads a store of `ugvbench run`")
+    check_results_root(results)
     if out.resolve() == results.resolve():
         raise StoreError(f"--out {out}: the store itself; give the bundle its own folder")
-    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not is_bundle(out))):
+    if add and replace:
+        raise StoreError("--add and --replace: choose one (grow the bundle, or replace it)")
+    if out.exists() and (not out.is_dir() or not (is_bundle(out) or is_leftover(out))):
         raise StoreError(
             f"{out}: a folder that is not a bundle (no {BUNDLE_FILE}); export into a new or "
-            "empty folder, or into an earlier bundle to replace it"
+            "empty folder, or into an earlier bundle with --add or --replace"
         )
-    check_results_root(results)
+    if is_bundle(out) and not (add or replace):
+        raise StoreError(
+            f"{out}: a results bundle already; --add adds the store's runs to it, --replace "
+            "replaces it whole (nothing was written)"
+        )
     loaded = load_results(results, list(experiments) if experiments else experiment_names(), scale)
     parts = {
         r.name: BundleExperiment(

@@ -12,7 +12,7 @@ schema, an unreadable manifest or table of a complete run, or a table of foreign
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -22,6 +22,7 @@ import pandas as pd
 from ugvbench.algos import registry
 from ugvbench.config_values import as_tuples
 from ugvbench.env import CommNavConfig
+from ugvbench.experiment.identity import spec_mismatch
 from ugvbench.experiment.spec import (
     SCALES,
     ExperimentSpec,
@@ -77,6 +78,9 @@ class ExperimentResults:
     superseded: list[dict[str, Any]] = field(default_factory=list)
     #: each variant's environment overrides, as its spec gives them
     variant_envs: dict[str, dict[str, Any]] = field(default_factory=dict)
+    #: complete runs of the folder that another spec of this name made (manifest, why): not
+    #: used (:func:`~ugvbench.experiment.identity.spec_mismatch`)
+    foreign: list[tuple[dict[str, Any], str]] = field(default_factory=list)
 
     @property
     def available(self) -> bool:
@@ -127,11 +131,16 @@ class ExperimentResults:
 
     def missing(self) -> list[str]:
         """What the spec names but the folder lacks, one sentence each."""
+        refused = [
+            f"{self.name} ({m['scenario']}): run {m['run_id']} ({m['algorithm']} seed "
+            f"{m['seed']}, {m.get('scale')} scale) is not a run of this spec: {why}; not used"
+            for m, why in self.foreign
+        ]
         if not self.available:
             where = f" at scale {self.scale}" if self.scale else ""
-            return [f"{self.name}: no complete run stored{where}"]
+            return [f"{self.name}: no complete run stored{where}", *refused]
         have = self.seeds()
-        out = []
+        out = refused
         for v in self.expected_variants:
             lacking = [a for a in self.expected_methods if (v, a) not in have]
             if lacking:
@@ -329,10 +338,11 @@ def load_experiment(
     methods = list(spec.algorithms) if spec else []
     variants = [v.name for v in spec.variants] if spec else []
     envs = {v.name: dict(v.env) for v in spec.variants} if spec else {}
-    loaded = (
-        _from_bundle(root, name, scale)
+    refuse = (lambda m: spec_mismatch(spec, m)) if spec else (lambda m: "")
+    loaded, foreign = (
+        _from_bundle(root, name, scale, refuse)
         if is_bundle(root)
-        else _from_store(root, name, scale, verify)
+        else _from_store(root, name, scale, verify, refuse)
     )
     if loaded is None and spec is None:
         raise SpecError(
@@ -340,7 +350,9 @@ def load_experiment(
             f"choose from {experiment_names()}"
         )
     if loaded is None:
-        return ExperimentResults(name, scale, _empty(), [], methods, variants, variant_envs=envs)
+        return ExperimentResults(
+            name, scale, _empty(), [], methods, variants, variant_envs=envs, foreign=foreign
+        )
     if not variants:  # no spec: expect what is stored
         variants = sorted({m["scenario"] for m in loaded.runs})
         methods = sorted({m["algorithm"] for m in loaded.runs})
@@ -357,24 +369,44 @@ def load_experiment(
         expected_seeds=spec.scales[chosen].seeds if spec and chosen in SCALES else None,
         superseded=loaded.superseded,
         variant_envs=envs,
+        foreign=foreign,
     )
 
 
-def _from_bundle(root: Path, name: str, scale: str | None) -> BundleExperiment | None:
-    """The bundle's experiment, or only the count of its runs where it is of another scale."""
+#: Why a complete run's manifest is not one of the spec's runs ("" if it is one).
+Refuse = Callable[[dict[str, Any]], str]
+Foreign = list[tuple[dict[str, Any], str]]
+
+
+def _from_bundle(
+    root: Path, name: str, scale: str | None, refuse: Refuse
+) -> tuple[BundleExperiment | None, Foreign]:
+    """The bundle's experiment (its runs that ``refuse`` passes), or only the count of its
+    runs where it is of another scale; and the runs refused, with why."""
     loaded = read_bundle_experiment(root, name)
-    if loaded is None or scale is None or loaded.scale == scale:
-        return loaded
-    others = {**loaded.other_scales, str(loaded.scale): len(loaded.runs)}
-    others.pop(scale, None)  # the bundle holds no run of the requested scale
-    return BundleExperiment(name, scale, _empty(), [], other_scales=others)
+    if loaded is None:
+        return None, []
+    if scale is not None and loaded.scale != scale:
+        others = {**loaded.other_scales, str(loaded.scale): len(loaded.runs)}
+        others.pop(scale, None)  # the bundle holds no run of the requested scale
+        return BundleExperiment(name, scale, _empty(), [], other_scales=others), []
+    foreign = [(m, why) for m in loaded.runs if (why := refuse(m))]
+    if not foreign:
+        return loaded, []
+    out = {m["run_id"] for m, _ in foreign}
+    tables = {t: df[~df["run_id"].isin(out)] for t, df in loaded.tables.items()}
+    runs = [m for m in loaded.runs if m["run_id"] not in out]
+    return replace(loaded, tables=tables, runs=runs), foreign
 
 
-def _from_store(root: Path, name: str, scale: str | None, verify: bool) -> BundleExperiment | None:
-    """What the report reads of a store's experiment folder (None if there is none)."""
+def _from_store(
+    root: Path, name: str, scale: str | None, verify: bool, refuse: Refuse
+) -> tuple[BundleExperiment | None, Foreign]:
+    """What the report reads of a store's experiment folder (None if there is none): the
+    complete runs that ``refuse`` passes; and those it refused, with why."""
     store = ExperimentStore(root, name)
     if not store.dir.is_dir():
-        return None
+        return None, []
     store.check_schema()
     manifests = store.manifests(strict=True)
     complete = [m for m in manifests if m.get("status") == "complete"]
@@ -382,12 +414,16 @@ def _from_store(root: Path, name: str, scale: str | None, verify: bool) -> Bundl
     for m in complete:
         counts[str(m.get("scale"))] = counts.get(str(m.get("scale")), 0) + 1
     chosen = scale or next((s for s in _BY_SIZE if s in counts), None)
-    keep, superseded = one_per_seed([m for m in complete if m.get("scale") == chosen])
+    at_scale = [m for m in complete if m.get("scale") == chosen]
+    foreign = [(m, why) for m in at_scale if (why := refuse(m))]
+    out = {m["run_id"] for m, _ in foreign}
+    keep, superseded = one_per_seed([m for m in at_scale if m["run_id"] not in out])
     ids = {m["run_id"] for m in keep}
     tables = {t: store.read(t, strict=True, run_ids=ids, verify=verify) for t in TABLES}
     failed = [m for m in manifests if m.get("status") == "failed" and m.get("scale") == chosen]
     others = {s: n for s, n in counts.items() if s != chosen}
-    return BundleExperiment(name, chosen, windowed(tables), keep, failed, superseded, others)
+    part = BundleExperiment(name, chosen, windowed(tables), keep, failed, superseded, others)
+    return part, foreign
 
 
 def load_results(

@@ -185,16 +185,21 @@ def save_figure(
 
     Creates ``out_dir`` if needed; raster formats are written at ``dpi``. Returns the paths in
     the order of ``formats``. Raises :class:`ValueError` for an unknown format before writing.
+    Each file is drawn into a new temporary file and renamed into place
+    (:func:`~ugvbench.experiment.run_files.atomic_write`): a symbolic or hard link planted at
+    a figure's name is replaced, never written through, and an ``out_dir`` that is a symbolic
+    link is refused (:class:`~ugvbench.experiment.run_files.WriteError`).
     """
+    from ugvbench.experiment.run_files import atomic_write
+
     fmts = check_formats(formats)
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []
     try:
         with style_context():
             for fmt in fmts:
                 path = out_dir / f"{stem}.{fmt}"
-                fig.savefig(path, format=fmt, dpi=dpi)
+                atomic_write(path, lambda tmp, f=fmt: fig.savefig(tmp, format=f, dpi=dpi))
                 paths.append(path)
     finally:
         _close(fig)

@@ -5,14 +5,22 @@ rerunning a cell of the bundle (``ugvbench run main-comparison --scale paper -a 
 --results CHECK``) stores a run of the same id. :func:`verify_bundle` finds the bundle's runs
 in that store and compares, per run:
 
+- the store's run itself first: every file its manifest lists must be there with the sha256
+  the manifest records (a file flipped, rewritten or deleted after the run is a failure, and
+  nothing else of that run is compared); the bundle's files are checked against
+  ``bundle.json`` as it is read;
 - the config: the run config and the resolved config (hyperparameters, environment) of the two
   manifests must be equal;
-- the updates, evaluations, final-evaluation paths and weights: the sha256 of the new files
-  against those the bundle's manifest recorded of the original run's files, full resolution;
-- the episodes (whose ``wall_s`` column is a clock and differs): the new run's windowed table
-  against the bundle's, every column but the wall-clock ones, exactly; and where a file's hash
-  differed, its table at the bundle's resolution too, to say which column differs and by how
-  much.
+- every table, always: the new run's rows at the bundle's resolution (the training tables in
+  windows) against the bundle's rows of that run, every column but the wall-clock ones,
+  exactly, so that a bundle whose values were rewritten (its hashes recomputed) does not
+  verify; the updates, evaluations and final-evaluation paths also by the sha256 of the new
+  files against those the bundle's manifest recorded of the original run's, full resolution;
+- the weights, which a bundle does not hold, by their sha256 only.
+
+What could not be checked (the wall clocks, the weights beyond their hash, the training tables
+beyond the windows and the hash) and what made the bundle (ugvbench version, commit, lock) are
+listed in the notes.
 
 A bundle's first runs were reduced to windows in a table with other runs, where pandas summed
 a column by compensated summation if another run's column held a NaN
@@ -42,6 +50,7 @@ __all__ = [
     "Verification",
     "compare_rows",
     "differences",
+    "provenance_notes",
     "verify_bundle",
     "version_gaps",
 ]
@@ -161,42 +170,89 @@ def version_gaps(mine: dict, theirs: dict) -> list[str]:
     ]
 
 
+def _store_check(store: ExperimentStore, run_id: str) -> TableCheck:
+    """The store's run against its own manifest: every file there, each of the sha256 it
+    records (a run damaged after it was made is not evidence of anything)."""
+    state = store.check(run_id, verify=True)
+    if state.status != "complete":
+        return TableCheck(
+            "store",
+            False,
+            f"the store's run is {state.status}: {state.reason}; nothing of it was compared "
+            "(rerun it: `ugvbench run` redoes a run whose files changed)",
+        )
+    return TableCheck("store", True, "every file of the run is there, of its manifest's sha256")
+
+
 def _check_run(
     store: ExperimentStore, mine: dict, theirs: dict, bundled: dict[str, pd.DataFrame]
 ) -> list[TableCheck]:
+    """The checks of one run: its store files against its manifest first, then its config,
+    then every table's rows (at the bundle's resolution) against the bundle's rows, and each
+    full-resolution file's sha256 against the one the bundle's manifest recorded."""
     run_id = mine["run_id"]
+    intact = _store_check(store, run_id)
+    if not intact.equal:
+        return [intact]
     differ = differences(mine, theirs)
     same_config = "config" not in differ
     config = "equal" if same_config else "differ from the bundle's manifest"
-    config = f"run config and resolved config {config}"
-    checks = [TableCheck("config", same_config, config)]
-    # the files whose sha256 is not the original's are compared at the bundle's resolution
-    # (the episodes always: their wall clocks differ); only those are read
-    differ = [k for k in differ if k != "config"]
-    tables = [t for t in ("episodes", *differ) if t in TABLES]
-    raw = {t: store.read(t, strict=True, run_ids={run_id}) for t in tables}
-    new = raw | {t: WINDOWED[t](raw[t]) for t in tables if t in WINDOWED}  # bundle resolution
-    for kind in ("episodes", *HASHED):
-        if kind not in differ and kind != "episodes":
-            digest = mine["files"][kind]["sha256"][:12]
-            checks.append(
-                TableCheck(kind, True, f"identical to the original run's file (sha256 {digest})")
-            )
-        elif kind == "policies":
-            checks.append(
-                TableCheck(kind, False, "the weights' sha256 differs from the original's")
-            )
-        else:
-            theirs_rows = bundled[kind][bundled[kind]["run_id"] == run_id]
-            check = compare_rows(
-                kind, new[kind], theirs_rows, raw[kind] if kind == "episodes" else None
-            )
-            if kind != "episodes":  # equal at the bundle's resolution, yet not the same file
-                check = TableCheck(
-                    kind, False, f"sha256 differs from the original's; {check.detail}"
-                )
-            checks.append(check)
+    checks = [intact, TableCheck("config", same_config, f"run config and resolved config {config}")]
+    raw = {t: store.read(t, strict=True, run_ids={run_id}) for t in TABLES}
+    new = raw | {t: WINDOWED[t](raw[t]) for t in TABLES if t in WINDOWED}  # bundle resolution
+    for kind in TABLES:
+        theirs_rows = bundled[kind][bundled[kind]["run_id"] == run_id]
+        rows = compare_rows(kind, new[kind], theirs_rows, raw[kind] if kind == "episodes" else None)
+        if kind not in HASHED:  # the episodes: their wall clocks differ, so no file hash
+            checks.append(rows)
+            continue
+        digest = mine["files"][kind]["sha256"][:12]
+        same_file = kind not in differ
+        head = (
+            f"identical to the original run's file (sha256 {digest})"
+            if same_file
+            else "sha256 differs from the original's"
+        )
+        checks.append(TableCheck(kind, same_file and rows.equal, f"{head}; {rows.detail}"))
+    same = "policies" not in differ
+    checks.append(
+        TableCheck(
+            "policies",
+            same,
+            "identical to the original run's weights (sha256 "
+            f"{mine['files']['policies']['sha256'][:12]}; a bundle holds no weights, only "
+            "their hash)"
+            if same
+            else "the weights' sha256 differs from the original's",
+        )
+    )
     return checks
+
+
+def provenance_notes(meta: dict, manifests: Sequence[dict]) -> list[str]:
+    """What the bundle says made it (ugvbench version, commit, lock), and what this check
+    cannot see: the episodes' wall clocks, weights beyond their hash."""
+    lock = meta.get("lock") if isinstance(meta.get("lock"), dict) else None
+    made = (
+        f"the bundle was written by ugvbench {meta.get('ugvbench')} at commit "
+        f"{str(meta.get('git_commit'))[:12]}, "
+        + (
+            f"lock sha256 {str(lock.get('sha256'))[:12]}"
+            if lock
+            else "its lock not recorded (exported before bundles recorded it)"
+        )
+    )
+    locks = sorted(
+        {str((m.get("lock") or {}).get("sha256"))[:12] for m in manifests if m.get("lock")}
+    )
+    if locks:
+        made += f"; the runs compared were made under lock(s) {', '.join(locks)}"
+    return [
+        made,
+        "not checked: the episodes' wall-clock columns (a clock differs on every run); the "
+        "weights beyond their sha256 (a bundle holds no weights); the training tables at full "
+        "resolution beyond their sha256 (the bundle holds them in windows)",
+    ]
 
 
 def verify_bundle(
@@ -207,6 +263,7 @@ def verify_bundle(
     meta = read_bundle(bundle)
     names = list(experiments) if experiments else sorted(meta["experiments"])
     out = Verification()
+    compared: list[dict] = []
     for name in names:
         part = read_bundle_experiment(bundle, name)
         if part is None:
@@ -229,6 +286,7 @@ def verify_bundle(
                 )
                 continue
             checks = _check_run(store, m, theirs[m["run_id"]], part.tables)
+            compared.append(m)
             labels = (m["scenario"], m["algorithm"], int(m["seed"]), m["run_id"])
             out.runs.append(RunCheck(name, *labels, checks))
             gaps = version_gaps(m, theirs[m["run_id"]])
@@ -239,4 +297,6 @@ def verify_bundle(
             out.notes.append(
                 f"{name}: {len(theirs) - len(done)} of the bundle's {len(theirs)} runs not rerun"
             )
+    if out.runs:
+        out.notes.extend(provenance_notes(meta, compared))
     return out
