@@ -4,7 +4,6 @@ disk space, the store holds the run stored before or the new one, complete, neve
 from __future__ import annotations
 
 import errno
-import multiprocessing
 import os
 from pathlib import Path
 
@@ -14,6 +13,8 @@ import pytest
 from ugvbench.experiment.runner import RunConfig, RunResult
 from ugvbench.experiment.spec import PlannedRun
 from ugvbench.experiment.store import ExperimentStore, WriteError
+
+from ..killing import write_killed_at
 
 RUN = PlannedRun(
     "main-comparison",
@@ -49,23 +50,6 @@ def _returns(root: Path) -> list[float]:
     return store.read("episodes", strict=True)["return"].tolist()
 
 
-def _write_until(root: Path, kill_at: int) -> None:
-    """In a child process: replace the run with the new result, dying (as SIGKILL would:
-    no cleanup, no finally) at the ``kill_at``-th rename of a file into place."""
-    calls = {"n": 0}
-    real = os.replace
-
-    def replace(src, dst):
-        if calls["n"] == kill_at:
-            os._exit(9)
-        calls["n"] += 1
-        real(src, dst)
-
-    os.replace = replace  # type: ignore[assignment]
-    ExperimentStore(root, RUN.experiment).write_run(RUN, _result(100.0), "2026-01-01")
-    os._exit(0)
-
-
 def test_a_replace_killed_at_every_write_leaves_the_old_run_or_the_new(tmp_path):
     root = tmp_path / "results"
     store = ExperimentStore(root, RUN.experiment)
@@ -73,14 +57,13 @@ def test_a_replace_killed_at_every_write_leaves_the_old_run_or_the_new(tmp_path)
     store.write_run(RUN, _result(0.0), "2026-01-01")
     old, new = [0.0, 1.0, 2.0], [100.0, 101.0, 102.0]
     seen, kill_at = [], 0
-    context = multiprocessing.get_context("fork")
     while True:
-        child = context.Process(target=_write_until, args=(root, kill_at))
-        child.start()
-        child.join(60)
+        finished = write_killed_at(
+            kill_at, lambda: store.write_run(RUN, _result(100.0), "2026-01-01")
+        )
         assert _returns(root) in (old, new), kill_at  # complete, old or new
         seen.append(_returns(root) == new)
-        if child.exitcode == 0:  # the child finished its write: every rename was tried
+        if finished:  # every rename was tried
             break
         store.write_run(RUN, _result(0.0), "2026-01-01")  # the old run again, for the next
         kill_at += 1

@@ -3,8 +3,6 @@ the bundle before or the new one; and a bundle is replaced only when asked to.""
 
 from __future__ import annotations
 
-import multiprocessing
-import os
 from pathlib import Path
 
 import pytest
@@ -15,6 +13,7 @@ from ugvbench.experiment.store import StoreError
 from ugvbench.report.bundle import read_bundle, read_bundle_experiment
 from ugvbench.report.export import export_bundle
 
+from ..killing import write_killed_at
 from .conftest import write_synthetic
 
 NAME = "mobile-vs-fixed-bs"
@@ -35,23 +34,6 @@ def _runs(bundle: Path) -> int:
     return len(part.runs)
 
 
-def _export_until(store: Path, out: Path, kill_at: int) -> None:
-    """In a child process: replace the bundle, dying (as SIGKILL would: no cleanup) at the
-    ``kill_at``-th rename."""
-    calls = {"n": 0}
-    real = os.replace
-
-    def replace(src, dst):
-        if calls["n"] == kill_at:
-            os._exit(9)
-        calls["n"] += 1
-        real(src, dst)
-
-    os.replace = replace  # type: ignore[assignment]
-    export_bundle(store, out, replace=True)
-    os._exit(0)
-
-
 def test_an_export_killed_at_every_write_leaves_the_bundle_before_or_the_new(stores, tmp_path):
     one, two = stores
     out = tmp_path / "bundle"
@@ -60,15 +42,12 @@ def test_an_export_killed_at_every_write_leaves_the_bundle_before_or_the_new(sto
     (out / "report" / "report.md").write_text("the bundle's report\n")  # not a bundle file
     old, new = _runs(out), 2 * _runs(out)
     seen, kill_at = [], 0
-    context = multiprocessing.get_context("fork")
     while True:
-        child = context.Process(target=_export_until, args=(two, out, kill_at))
-        child.start()
-        child.join(120)
+        finished = write_killed_at(kill_at, lambda: export_bundle(two, out, replace=True))
         runs = _runs(out)  # reads, finishing a committed replace
         assert runs in (old, new), kill_at
         seen.append(runs == new)
-        if child.exitcode == 0:
+        if finished:
             break
         export_bundle(one, out, replace=True)  # the bundle before, for the next kill
         kill_at += 1
@@ -102,10 +81,7 @@ def test_a_folder_left_by_a_first_export_killed_before_its_commit_is_exported_in
 ):
     one, _ = stores
     out = tmp_path / "fresh"
-    context = multiprocessing.get_context("fork")
-    child = context.Process(target=_export_until, args=(one, out, 2))  # during the staging
-    child.start()
-    child.join(120)
-    assert child.exitcode == 9 and any(out.rglob(".*"))
+    assert not write_killed_at(2, lambda: export_bundle(one, out))  # during the staging
+    assert any(out.rglob(".*"))
     export_bundle(one, out)  # leftovers only: the folder counts as empty
     assert _runs(out) >= 1 and not list(out.rglob(".*"))
