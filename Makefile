@@ -17,7 +17,7 @@ LOCK_FLAGS := --quiet --extra dev --extra ray --all-build-deps --allow-unsafe --
 EXPERIMENTS := main-comparison generalisation-1 generalisation-2 mobile-vs-fixed-bs ga-ablation reward-sensitivity ugv-scaling validation-spread
 RESULTS ?= results
 
-.PHONY: venv lock lock-upgrade check-lock test test-ray lint format bench figures report \
+.PHONY: venv lock lock-upgrade check-lock test test-slow test-ray lint format bench figures report \
 	reproduce-small clean
 
 # a new lock makes a new venv: packages of the old lock never linger
@@ -48,6 +48,11 @@ check-lock: venv
 
 test: lint check-lock
 	$(BIN)/python -m pytest -q -n auto --dist worksteal
+
+# the longest tests (a learning curve on main, whole reports), kept out of `make test` so that
+# it stays under 10 minutes on 2 cores; CI runs them too (.ci/run)
+test-slow: venv
+	$(BIN)/python -m pytest -q -n auto --dist worksteal -m slow
 
 # the Ray backend against a real Ray head on 127.0.0.1, in a loopback-only network namespace
 # (Ray binds the machine's interface address otherwise); needs root or user namespaces

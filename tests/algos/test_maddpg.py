@@ -105,6 +105,7 @@ def test_maddpg_beats_random_on_the_reduced_task():
     assert trained > baseline + 10.0, (trained, baseline)
 
 
+@pytest.mark.slow
 def test_maddpg_improves_on_the_main_scenario():
     """Main scenario, a few thousand episodes at a test-friendly cadence, three seeds: the
     training curve rises (last fifth of the episodes against the first) and the final policy

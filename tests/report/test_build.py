@@ -47,6 +47,7 @@ def _check_outputs(out: Path, made) -> str:
     return md
 
 
+@pytest.mark.slow
 def test_every_figure_and_the_claims_from_synthetic_results(full_results, tmp_path):
     out = tmp_path / "report"
     made = make_report(full_results, out)
@@ -143,6 +144,7 @@ def test_cli_report_prints_the_verdicts_and_names_bad_input(full_results, tmp_pa
     assert r.exit_code == 2 and "bmpx" in r.output
 
 
+@pytest.mark.slow
 def test_report_on_smoke_results_of_every_experiment(tmp_path):
     results = tmp_path / "results"
     for name in experiment_names():
