@@ -6,9 +6,11 @@ training loop is replaced by one that diverges at once."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -17,7 +19,7 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from tests.experiment.conftest import SPEC
-from tests.report.conftest import write_synthetic
+from tests.report.conftest import write_store_and_bundle
 from ugvbench.cli import app
 from ugvbench.experiment.cost import SHIPPED
 from ugvbench.experiment.store import ExperimentStore, manifest_digest
@@ -179,13 +181,7 @@ def test_path_and_name_arguments(command, name, other, number):
 @pytest.fixture(scope="module")
 def base(tmp_path_factory) -> Path:
     """A store of main-comparison (one run) and its bundle."""
-    root = tmp_path_factory.mktemp("fuzz") / "results"
-    write_synthetic(root, "main-comparison", {"maddpg": 1.0}, seeds=1)
-    res = CliRunner().invoke(
-        app, ["export", "main-comparison", "--results", str(root), "--out", str(root.parent / "b")]
-    )
-    assert res.exit_code == 0, res.output
-    return root
+    return write_store_and_bundle(tmp_path_factory.mktemp("fuzz") / "results", seeds=1)
 
 
 def _mutate(data: bytes, edits: list[tuple[int, int, bytes]]) -> bytes:
@@ -220,15 +216,27 @@ def _one_manifest(root: Path) -> Path:
     return next((root / "main-comparison" / "manifests").glob("*.json"))
 
 
+def _store_marker(root: Path) -> Path:
+    return root / "main-comparison" / "store.json"
+
+
+@contextlib.contextmanager
+def _damaged(source: Path, name: str, pick: Callable[[Path], Path], edits) -> Iterator[tuple]:
+    """A copy of the folder ``source`` (as ``name`` in a temporary folder) with the file that
+    ``pick`` chooses mutated by ``edits``: (the copy, the file, the file's bytes before)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp) / name
+        shutil.copytree(source, root)
+        path = pick(root)
+        good = path.read_bytes()
+        path.write_bytes(_mutate(good, edits))
+        yield root, path, good
+
+
 @FUZZ
 @given(edits=EDITS)
 def test_a_damaged_manifest_is_never_a_complete_run(base, edits):
-    with tempfile.TemporaryDirectory() as tmp:
-        root = Path(tmp) / "results"
-        shutil.copytree(base, root)
-        path = _one_manifest(root)
-        good = path.read_bytes()
-        path.write_bytes(_mutate(good, edits))
+    with _damaged(base, "results", _one_manifest, edits) as (root, path, good):
         state = ExperimentStore(root, "main-comparison").check(path.stem)
         if not _same_json(good, path.read_bytes()):
             assert state.status != "complete", state
@@ -294,12 +302,7 @@ def test_a_forged_manifest_of_another_type_is_refused(base, where, value):
 @FUZZ
 @given(target=st.sampled_from(["bundle.json", "main-comparison/manifests.json"]), edits=EDITS)
 def test_a_damaged_bundle_is_refused(base, target, edits):
-    with tempfile.TemporaryDirectory() as tmp:
-        bundle = Path(tmp) / "b"
-        shutil.copytree(base.parent / "b", bundle)
-        path = bundle / target
-        good = path.read_bytes()
-        path.write_bytes(_mutate(good, edits))
+    with _damaged(base.parent / "b", "b", lambda b: b / target, edits) as (bundle, path, good):
         res = _invoke(["status", "--results", str(bundle)])
         if res.exit_code == 0:  # read as a bundle: only if the text says what it said
             same = path.read_bytes() == good
@@ -311,12 +314,7 @@ def test_a_damaged_bundle_is_refused(base, target, edits):
 @FUZZ
 @given(edits=EDITS)
 def test_a_damaged_store_marker_is_refused(base, edits):
-    with tempfile.TemporaryDirectory() as tmp:
-        root = Path(tmp) / "results"
-        shutil.copytree(base, root)
-        path = root / "main-comparison" / "store.json"
-        good = path.read_bytes()
-        path.write_bytes(_mutate(good, edits))
+    with _damaged(base, "results", _store_marker, edits) as (root, path, good):
         res = _invoke(["status", "--results", str(root)])
         assert res.exit_code == 0
         try:

@@ -18,7 +18,7 @@ import typer
 from typer.testing import CliRunner
 
 from tests.experiment.conftest import SPEC
-from tests.report.conftest import write_synthetic
+from tests.report.conftest import write_store_and_bundle
 from ugvbench.cli import app
 from ugvbench.experiment.store import ExperimentStore, manifest_digest, manifest_problem
 from ugvbench.inputs import (
@@ -78,13 +78,7 @@ def _redigest(path: Path, edit: Callable[[dict], None]) -> None:
 @pytest.fixture(scope="module")
 def store(tmp_path_factory) -> Path:
     """A small store of main-comparison (one method, two seeds) and its bundle; tests copy it."""
-    root = tmp_path_factory.mktemp("hostile") / "results"
-    write_synthetic(root, "main-comparison", {"maddpg": 1.0}, seeds=2)
-    res = CliRunner().invoke(
-        app, ["export", "main-comparison", "--results", str(root), "--out", str(root.parent / "b")]
-    )
-    assert res.exit_code == 0, res.output
-    return root
+    return write_store_and_bundle(tmp_path_factory.mktemp("hostile") / "results", seeds=2)
 
 
 @pytest.fixture

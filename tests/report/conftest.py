@@ -198,6 +198,16 @@ def write_synthetic(
     return root
 
 
+def write_store_and_bundle(root: Path, seeds: int) -> Path:
+    """A store of main-comparison at ``root`` (MADDPG, ``seeds`` seeds) and its bundle beside
+    it (``root.parent / "b"``): the inputs the command-line tests damage."""
+    from ugvbench.report.export import export_bundle
+
+    write_synthetic(root, "main-comparison", {"maddpg": 1.0}, seeds=seeds)
+    export_bundle(root, root.parent / "b", ["main-comparison"])
+    return root
+
+
 @pytest.fixture
 def write_results(tmp_path: Path) -> Callable[..., Path]:
     """``write_results(experiment, levels, **options)``: :func:`write_synthetic` into a

@@ -198,7 +198,8 @@ def _check_run(
     same_config = "config" not in differ
     config = "equal" if same_config else "differ from the bundle's manifest"
     checks = [intact, TableCheck("config", same_config, f"run config and resolved config {config}")]
-    raw = {t: store.read(t, strict=True, run_ids={run_id}) for t in TABLES}
+    # hashed by _store_check just now: read checking sizes, rows and labels, not hashing again
+    raw = {t: store.read(t, strict=True, run_ids={run_id}, verify=False) for t in TABLES}
     new = raw | {t: WINDOWED[t](raw[t]) for t in TABLES if t in WINDOWED}  # bundle resolution
     for kind in TABLES:
         theirs_rows = bundled[kind][bundled[kind]["run_id"] == run_id]
