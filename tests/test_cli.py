@@ -23,6 +23,7 @@ def test_help_lists_the_existing_commands_only():
         "check-lock",
         "diagnose",
         "probe",
+        "eval",
     }
     res = CliRunner().invoke(app, ["--help"])
     assert res.exit_code == 0

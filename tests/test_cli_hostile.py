@@ -31,6 +31,8 @@ from ugvbench.inputs import (
 )
 
 TRAIN = ["train", "--algorithm", "random", "--episodes", "4", "--num-envs", "2"]
+#: the test spec's smoke scale trains (its small scale would take no gradient step)
+PLAN_SMOKE = ["plan", "{w}/spec.toml", "--scale", "smoke"]
 DIAGNOSE = ["diagnose", "--episodes", "4", "--num-envs", "2", "--every", "2"]
 SPREAD = ["--scenario", "mpe2.simple_spread_v3"]
 LONG_NAME = "n" * 300  # past NAME_MAX (255)
@@ -212,6 +214,89 @@ CASES: dict[tuple[str, str], tuple[list[str], Callable[[Path], None] | None, set
         {1},
         "error: diverged at episode 3: critic_loss of agent 0 is inf",
     ),
+    ("train", "--resume with other settings"): (
+        ["train", "--resume", "{w}/folder", "--episodes", "9"],
+        None,
+        {2},
+        "--resume continues a run with its own config; --episodes cannot be given with it",
+    ),
+    ("train", "--resume without a checkpoint"): (
+        ["train", "--resume", "{w}/folder"],
+        None,
+        {2},
+        "--resume {w}/folder: no checkpoint there",
+    ),
+    ("train", "--resume a damaged record"): (
+        ["train", "--resume", "{w}/damaged"],
+        lambda w: _write(w / "damaged" / "checkpoint.json", '{"file": 3}'),
+        {2},
+        "checkpoint.json: not a checkpoint record; remove it to start afresh",
+    ),
+    ("train", "--out holds a run"): (
+        [*TRAIN, "--out", "{w}/done"],
+        lambda w: _write(w / "done" / "run.json", "{}"),
+        {2},
+        "--out {w}/done: holds a finished run (run.json); --force replaces it",
+    ),
+    ("train", "--tensorboard a file"): (
+        [*TRAIN, "--out", "{w}/o", "--tensorboard", "{w}/file"],
+        None,
+        {2},
+        "--tensorboard {w}/file: a file, where a folder is expected",
+    ),
+    # --- eval and render episode ----------------------------------------------------------------
+    ("eval", "not a run's folder"): (
+        ["eval", "{w}/folder"],
+        None,
+        {2},
+        "{w}/folder: not a finished run's folder",
+    ),
+    ("eval", "an unknown run id"): (
+        ["eval", "0123456789abcdef", "--results", "{w}/results"],
+        None,
+        {2},
+        "0123456789abcdef: no run of that id in {w}/results",
+    ),
+    ("eval", "a bundle"): (
+        ["eval", "0123456789abcdef", "--results", "{w}/bundle"],
+        None,
+        {2},
+        "a results bundle, which keeps each run's weights by hash only",
+    ),
+    ("eval", "a damaged run.json"): (
+        ["eval", "{w}/broken"],
+        lambda w: (
+            _write(w / "broken" / "run.json", deep()),
+            _write(w / "broken" / "policy.pt", "x"),
+        ),
+        {2},
+        "run.json: not a run's record",
+    ),
+    ("eval", "long RUN"): (["eval", f"{{w}}/{LONG_NAME}"], None, {2}, "RUN {w}/nnn"),
+    ("render episode", "not a run's folder"): (
+        ["render", "episode", "{w}/folder", "--out", "{w}/e.gif"],
+        None,
+        {2},
+        "{w}/folder: not a finished run's folder",
+    ),
+    ("render episode", "another format"): (
+        ["render", "episode", "{w}/folder", "--out", "{w}/e.avi"],
+        None,
+        {2},
+        "--out {w}/e.avi: write a .gif or .mp4 file",
+    ),
+    ("bench checkpoint", "an unknown method"): (
+        ["bench", "checkpoint", "-a", MARKUP],
+        None,
+        {2},
+        "--algorithm: algorithm: unknown algorithm '[bold]x[/'",
+    ),
+    ("bench checkpoint", "--every 0"): (
+        ["bench", "checkpoint", "--every", "0"],
+        None,
+        {2},
+        "--every",
+    ),
     # --- diagnose -------------------------------------------------------------------------------
     ("diagnose", "--probe-episodes 0"): (
         [*DIAGNOSE, "--probe-episodes", "0"],
@@ -283,7 +368,7 @@ CASES: dict[tuple[str, str], tuple[list[str], Callable[[Path], None] | None, set
         "dotted.toml: not valid TOML: nested more than 64",
     ),
     ("plan", "deep timings"): (
-        ["plan", "{w}/spec.toml", "--timings", "{w}/timings.json", "--results", "{w}/r"],
+        [*PLAN_SMOKE, "--timings", "{w}/timings.json", "--results", "{w}/r"],
         None,
         {2},
         "timings.json: unreadable timings (nested more than 64",
@@ -424,7 +509,7 @@ CASES: dict[tuple[str, str], tuple[list[str], Callable[[Path], None] | None, set
         f"unknown algorithm {MARKUP!r}",
     ),
     ("bench plan", "deep timings"): (
-        ["bench", "plan", "{w}/spec.toml", "--timings", "{w}/timings.json"],
+        ["bench", "plan", "{w}/spec.toml", "--scale", "smoke", "--timings", "{w}/timings.json"],
         None,
         {2},
         "timings.json: unreadable timings (nested more than 64",

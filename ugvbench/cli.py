@@ -196,10 +196,29 @@ def _run_config(
     return cfg
 
 
+TensorBoardOpt = Annotated[
+    Path | None,
+    typer.Option(help="Write TensorBoard logs here (`tensorboard --logdir DIR`)."),
+]
+#: Episodes between checkpoints (ugvbench.experiment.checkpoint); not part of a run's identity.
+DEFAULT_CHECKPOINT_EVERY = 20_000
+CheckpointEveryOpt = Annotated[
+    int,
+    typer.Option(
+        min=0,
+        max=10_000_000,
+        help="Episodes between a run's checkpoints (0: only when interrupted).",
+    ),
+]
+
+
 @app.command()
 def train(
-    algorithm: Annotated[str, typer.Option(help="Method name, e.g. maddpg (see the README).")],
-    out: Annotated[Path, typer.Option(help="Folder for the tables and weights.")],
+    ctx: typer.Context,
+    algorithm: Annotated[
+        str | None, typer.Option(help="Method name, e.g. maddpg (see the README).")
+    ] = None,
+    out: Annotated[Path | None, typer.Option(help="Folder for the tables and weights.")] = None,
     scenario: Annotated[
         str,
         typer.Option(
@@ -214,69 +233,233 @@ def train(
     eval_episodes: Annotated[int, typer.Option(help="Episodes per evaluation.")] = 10,
     set_: SetOpt = [],  # noqa: B006 - typer reads the default
     env: EnvOpt = [],  # noqa: B006 - typer reads the default
+    resume: Annotated[
+        Path | None,
+        typer.Option(help="Continue the interrupted run in this folder from its checkpoint."),
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace the run already in --out.")] = False,
+    checkpoint_every: CheckpointEveryOpt = DEFAULT_CHECKPOINT_EVERY,
+    tensorboard: TensorBoardOpt = None,
 ) -> None:
-    """Train one run and write episodes/updates/evals.parquet, policy.pt and run.json to OUT."""
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
+    """Train one run and write episodes/updates/evals/trajectories.parquet, policy.pt and
+    run.json to OUT. While it trains, OUT/live holds its tables so far and OUT its
+    checkpoints; Ctrl-C checkpoints and stops, and --resume OUT continues."""
     from ugvbench.env import ConfigError
-    from ugvbench.experiment.run_files import StoreError, check_writable, write_run_dir
-    from ugvbench.experiment.runner import DivergedError, run
-
-    _check_paths(("--out", out))
-    if eval_episodes < 1:  # train ends by printing its final evaluation
-        _fail(
-            f"--eval-episodes: must be at least 1 (train reports its evaluations), "
-            f"got {eval_episodes:,}"
-        )
-    cfg = _run_config(
-        env,
-        set_,
-        algorithm=algorithm,
-        scenario=scenario,
-        seed=seed,
-        episodes=episodes,
-        num_envs=num_envs,
-        eval_every=eval_every,
-        eval_episodes=eval_episodes,
+    from ugvbench.experiment.checkpoint import (
+        CheckpointError,
+        Checkpointing,
+        Interrupted,
+        clear_run_folder,
+        read_manifest,
+        stop_on_signals,
     )
+    from ugvbench.experiment.run_files import RUN_FILES, StoreError, check_writable, write_run_dir
+    from ugvbench.experiment.runner import DivergedError, RunConfig, budget_problem
+
+    if resume is not None:
+        given = [
+            f"--{name.replace('_', '-').removesuffix('-')}"
+            for name in ctx.params
+            if name not in ("resume", "checkpoint_every", "tensorboard")
+            and getattr(ctx.get_parameter_source(name), "name", None) == "COMMANDLINE"
+        ]
+        if given:
+            _fail(
+                f"--resume continues a run with its own config; {', '.join(given)} cannot be "
+                "given with it (start a new run with --out to change them)"
+            )
+        _check_paths(("--resume", resume))
+        try:
+            meta = read_manifest(resume)
+            if meta is None:
+                done = (resume / "run.json").exists()
+                _fail(
+                    f"--resume {resume}: no checkpoint there"
+                    + ("; the run there is finished (run.json)" if done else "")
+                    + "; start a run with --algorithm and --out"
+                )
+            cfg = RunConfig(**meta["config"])
+        except CheckpointError as err:
+            _fail(err)
+        except (TypeError, ValueError) as err:
+            _fail(f"--resume {resume}: its checkpoint's config is not a run config ({err})")
+        out = resume
+        console.print(
+            f"resuming {escape(cfg.algorithm)} {escape(cfg.scenario)} seed {cfg.seed} at "
+            f"episode {meta['episodes']:,} of {cfg.episodes:,}"
+        )
+    else:
+        if algorithm is None or out is None:
+            missing = " and ".join(
+                o for o, v in (("--algorithm", algorithm), ("--out", out)) if v is None
+            )
+            _fail(f"{missing}: train needs a method and a folder (or --resume FOLDER)")
+        _check_paths(("--out", out))
+        if eval_episodes < 1:  # train ends by printing its final evaluation
+            _fail(
+                f"--eval-episodes: must be at least 1 (train reports its evaluations), "
+                f"got {eval_episodes:,}"
+            )
+        cfg = _run_config(
+            env,
+            set_,
+            algorithm=algorithm,
+            scenario=scenario,
+            seed=seed,
+            episodes=episodes,
+            num_envs=num_envs,
+            eval_every=eval_every,
+            eval_episodes=eval_episodes,
+        )
+        held = [n for n in ("run.json", "checkpoint.json") if (out / n).exists()]
+        if held and not force:
+            what = "a finished run" if "run.json" in held else "an interrupted run"
+            _fail(
+                f"--out {out}: holds {what} ({held[0]}); --force replaces it"
+                + (f", --resume {out} continues it" if "checkpoint.json" in held else "")
+                + " (nothing was changed)"
+            )
+        problem = budget_problem(cfg)
+        if problem is not None:
+            console.print(f"[yellow]warning[/]: {escape(problem)}", soft_wrap=True)
+    if tensorboard is not None:
+        _check_paths(("--tensorboard", tensorboard))
+        _check_folder_option("--tensorboard", tensorboard)
     try:
         check_writable(out)  # before training, not after
-        columns = [
-            TextColumn(f"[bold]{escape(algorithm)}[/] {escape(scenario)} seed {seed}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("episodes · return {task.fields[ret]:>8.1f}"),
-            TimeElapsedColumn(),
-            TextColumn("ETA"),
-            TimeRemainingColumn(),
-        ]
-        with Progress(*columns, console=console, transient=False) as bar:
-            task = bar.add_task("train", total=episodes, ret=float("nan"))
-            result = run(
-                cfg, progress=lambda done, total, ret: bar.update(task, completed=done, ret=ret)
-            )
+        if tensorboard is not None:
+            check_writable(tensorboard)
+        if force:
+            clear_run_folder(out)
+            for name in RUN_FILES:
+                (out / name).unlink(missing_ok=True)
+        saving = Checkpointing(out, every=checkpoint_every, resume=resume is not None)
+        with stop_on_signals(saving.stop):
+            result = _train_with_progress(cfg, saving, tensorboard)
+    except Interrupted as err:
+        console.print(
+            f"[yellow]interrupted[/] after {err.episodes:,} of {cfg.episodes:,} episodes: the "
+            f"checkpoint and the tables so far are in {escape(str(out))}; "
+            f"`ugvbench train --resume {escape(str(out))}` continues",
+            soft_wrap=True,
+        )
+        raise typer.Exit(130) from None
+    except KeyboardInterrupt:
+        kept = read_manifest(out) if (out / "checkpoint.json").exists() else None
+        console.print(
+            "[yellow]stopped at once[/] (a second Ctrl-C): "
+            + (
+                f"the last checkpoint, at episode {kept['episodes']:,}, is in "
+                f"{escape(str(out))}; `ugvbench train --resume {escape(str(out))}` continues"
+                if kept
+                else "no checkpoint was taken yet"
+            ),
+            soft_wrap=True,
+        )
+        raise typer.Exit(130) from None
     except DivergedError as err:
-        _fail(f"{_diverged(err)}; nothing was written to {out}", 1)
+        _fail(f"{_diverged(err)}; its tables up to there are in {out / 'live'}", 1)
     except (ValueError, ConfigError, StoreError) as err:
         _fail(err)
     try:
         paths = write_run_dir(result, out)
+        clear_run_folder(out)  # the checkpoints and growing tables: the run is written
     except StoreError as err:
         _fail(err)
     final = result.evals[result.evals.eval_round == result.evals.eval_round.max()]
+    t = result.timing
     console.print(
-        f"final evaluation return {final['return'].mean():.1f} over {len(final)} episodes; "
-        f"{result.timing['total_s']:.1f} s"
+        f"final evaluation: return {final['return'].mean():.1f}, the mean of {len(final)} "
+        f"episodes after {cfg.episodes:,} training episodes; the run took {t['total_s']:.1f} s "
+        f"(of which evaluations {t['eval_s']:.1f} s)",
+        soft_wrap=True,
     )
     for p in paths:
         console.print(f"wrote {escape(str(p))}", soft_wrap=True)
+
+
+def _train_with_progress(cfg: Any, saving: Any, tensorboard: Path | None) -> Any:
+    """:func:`ugvbench.experiment.runner.run` with a bar on a terminal, lines in a log."""
+    from ugvbench.experiment.progress import ProgressBars, ProgressLines, is_terminal
+    from ugvbench.experiment.runner import run
+
+    label = f"{cfg.algorithm} {cfg.scenario} seed {cfg.seed}"
+    more = {"checkpoint": saving, "tensorboard": tensorboard}
+    if not is_terminal(console):
+        lines = ProgressLines(console)
+        return run(cfg, progress=lambda *p: lines.update(label, *p), **more)
+    with ProgressBars(console) as bars:
+        bars.add("run", escape(label), cfg.episodes)
+        return run(cfg, progress=lambda d, t, r, e: bars.update("run", d, r, e), **more)
+
+
+@app.command("eval")
+def eval_(
+    run: Annotated[str, typer.Argument(help="A `train --out` folder, or a run id with --results.")],
+    results: Annotated[
+        Path | None, typer.Option(help="The store that holds the run id (not a bundle).")
+    ] = None,
+    scenario: Annotated[
+        str | None, typer.Option(help="Evaluate on this scenario (default: the run's).")
+    ] = None,
+    episodes: Annotated[
+        int | None,
+        typer.Option(min=1, max=100_000, help="Episodes (default: the run's evaluations')."),
+    ] = None,
+    seed: Annotated[
+        int,
+        typer.Option(min=0, max=2**31, help="The first evaluation seed (the run's own: 0)."),
+    ] = 0,
+    env: EnvOpt = [],  # noqa: B006 - typer reads the default
+) -> None:
+    """Evaluate a stored run's policy again: on its own scenario and seeds (it reproduces the
+    run's final evaluation) or on another scenario, more episodes or other seeds."""
+    import numpy as np
+
+    from ugvbench.env import ConfigError
+    from ugvbench.experiment.envs import ENV_ERRORS
+    from ugvbench.experiment.policy import PolicyError, load_policy
+    from ugvbench.report.stats import bootstrap_ci
+
+    _check_paths(("RUN", run), ("--results", results))
+    overrides = _parse_assignments(env, "--env")
+    try:
+        policy = load_policy(run, results)
+        table = policy.evaluate(scenario, episodes, seed, overrides)
+    except (PolicyError, ConfigError, *ENV_ERRORS) as err:
+        _fail(err)
+    c = policy.run_config
+    own = (scenario or c.scenario) == c.scenario and not overrides
+    where = f"{scenario or c.scenario}" + (" (the run's scenario)" if own else "")
+    if overrides:
+        where += f" with {', '.join(f'{k}={v!r}' for k, v in overrides.items())}"
+    ci = bootstrap_ci(table["return"].to_numpy(), statistic=np.mean)
+    console.print(
+        f"{escape(policy.label)} ({escape(policy.source)}) on {escape(where)}: "
+        f"{len(table)} episodes on evaluation seeds {seed:,}-{seed + len(table) - 1:,}",
+        soft_wrap=True,
+    )
+    console.print(
+        f"return {ci.estimate:.2f} [95% CI {ci.low:.2f}, {ci.high:.2f}]"
+        + "".join(
+            f" · {name} {table[col].mean():.2f}"
+            for col, name in (
+                ("comm_return", "comm return"),
+                ("targets_covered", "targets covered"),
+                ("final_distance", "final distance"),
+            )
+            if col in table
+        ),
+        soft_wrap=True,
+    )
+    final = policy.final_evaluation
+    same = own and seed == 0 and final is not None and len(final) == len(table)
+    if same:
+        match = np.array_equal(final["return"].to_numpy(), table["return"].to_numpy())
+        console.print(
+            f"the run's final evaluation: {final['return'].mean():.2f}: "
+            + ("reproduced exactly" if match else "[red]not reproduced[/] (another ugvbench?)")
+        )
 
 
 def _diverged(err: Exception) -> str:
@@ -425,6 +608,49 @@ def render_radio_map(
         _fail(_os_message(err), 1)
     for p in paths:
         console.print(f"wrote {escape(str(p))}", soft_wrap=True)
+
+
+@render_app.command("episode")
+def render_episode(
+    run: Annotated[str, typer.Argument(help="A `train --out` folder, or a run id with --results.")],
+    out: Annotated[Path, typer.Option(help="The file to write: .gif (or .mp4 with ffmpeg).")],
+    results: Annotated[
+        Path | None, typer.Option(help="The store that holds the run id (not a bundle).")
+    ] = None,
+    episode: Annotated[
+        int, typer.Option(min=0, max=2**31, help="Evaluation seed (0: Fig. 8's first).")
+    ] = 0,
+    scenario: Annotated[
+        str | None, typer.Option(help="Play on this scenario (default: the run's).")
+    ] = None,
+    fps: Annotated[float, typer.Option(min=0.5, max=60, help="Frames per second.")] = 6.0,
+    env: EnvOpt = [],  # noqa: B006 - typer reads the default
+) -> None:
+    """One deterministic evaluation episode of a stored policy, drawn step by step: each UGV
+    in its own colour with its trail and SIR, the mobile BS over its mean-SIR map."""
+    from ugvbench.env import ConfigError
+    from ugvbench.experiment.envs import ENV_ERRORS
+    from ugvbench.experiment.policy import PolicyError, load_policy
+    from ugvbench.experiment.run_files import StoreError, check_writable
+    from ugvbench.report.episode import EPISODE_FORMATS, episode_frames, write_episode
+
+    _check_paths(("RUN", run), ("--out", out), ("--results", results))
+    if out.suffix.lower() not in EPISODE_FORMATS:
+        _fail(f"--out {out}: write a {' or '.join(EPISODE_FORMATS)} file")
+    overrides = _parse_assignments(env, "--env")
+    try:
+        policy = load_policy(run, results)
+        check_writable(out.parent)
+        drawn = episode_frames(policy, episode, scenario, overrides)
+        write_episode(drawn, out, fps)
+    except (PolicyError, ConfigError, StoreError, ValueError, *ENV_ERRORS) as err:
+        _fail(err)
+    console.print(
+        f"wrote {escape(str(out))}: {len(drawn.frames)} frames of {escape(policy.label)} on "
+        f"{escape(drawn.scenario)}, evaluation seed {episode}: return {drawn.ret:.1f}, "
+        f"{drawn.targets_covered:.0f} target(s) covered",
+        soft_wrap=True,
+    )
 
 
 @bench_app.command("env")
@@ -784,9 +1010,12 @@ def run_(
         Path | None,
         typer.Option(help="Skip the runs this bundle holds (e.g. results/paper), too."),
     ] = None,
+    checkpoint_every: CheckpointEveryOpt = DEFAULT_CHECKPOINT_EVERY,
+    tensorboard: TensorBoardOpt = None,
 ) -> None:
     """Run an experiment's seeded sweep; resumes, skipping runs already stored (and, with
-    --skip-bundled, those of a bundle: `export --add` adds the new ones to it)."""
+    --skip-bundled, those of a bundle: `export --add` adds the new ones to it), and resuming
+    interrupted runs from their checkpoints."""
     from ugvbench.experiment.store import StoreError
     from ugvbench.experiment.sweep import run_sweep
     from ugvbench.report.bundle import bundled_run_ids
@@ -795,6 +1024,9 @@ def run_(
         raise typer.BadParameter(f"must lie in [1, {MAX_WORKERS:,}]", param_hint="--workers")
     _check_paths(("--results", results), ("--skip-bundled", skip_bundled))
     _check_folder_option("--results", results)
+    if tensorboard is not None:
+        _check_paths(("--tensorboard", tensorboard))
+        _check_folder_option("--tensorboard", tensorboard)
     spec, runs = _planned(experiment, scale, seeds, algorithms, episodes)
     if skip_bundled is not None:
         try:
@@ -815,11 +1047,16 @@ def run_(
             console=console,
             backend=backend,
             ray_address=ray_address,
+            checkpoint_every=checkpoint_every,
+            tensorboard=tensorboard,
         )
     except (StoreError, ValueError, RuntimeError) as err:
         _fail(err)
     except KeyboardInterrupt:
-        console.print("[yellow]interrupted[/]: finished runs are stored; run again to resume")
+        console.print(
+            "[yellow]interrupted[/]: finished runs are stored, running ones checkpointed in "
+            f"{escape(str(results / spec.name / 'running'))}; run again to resume them"
+        )
         raise typer.Exit(130) from None
     if report.failed:
         raise typer.Exit(1)
@@ -1228,6 +1465,64 @@ def bench_plan(
     if ratios:
         worst = max(ratios, key=lambda r: abs(r - 1.0))
         console.print(f"worst estimate/measured: {worst:.2f} (1.00 is exact)")
+
+
+@bench_app.command("checkpoint")
+def bench_checkpoint(
+    algorithms: Annotated[
+        list[str] | None, typer.Option("--algorithm", "-a", help="Methods (repeat).")
+    ] = None,
+    every: Annotated[
+        int, typer.Option(min=1, max=60_000, help="Episodes between checkpoints.")
+    ] = DEFAULT_CHECKPOINT_EVERY,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
+) -> None:
+    """What checkpoints cost a paper-scale run of each method: their seconds against the run's
+    training batches timed side by side, and their bytes against the replay and networks."""
+    from ugvbench.algos.registry import get
+    from ugvbench.bench.checkpoint_bench import run_checkpoint_bench
+
+    names = algorithms or ["maddpg", "rmappo"]
+    for name in names:
+        try:
+            get(name)
+        except ValueError as err:
+            _fail(f"--algorithm: {err}")
+    results = run_checkpoint_bench(names, every=every)
+    if as_json:
+        typer.echo(
+            json.dumps(
+                {
+                    r.algorithm: {
+                        "every": r.every,
+                        "batch_s": r.batch_s,
+                        "run_s": r.run_s,
+                        "checkpoint_s": r.checkpoint_s,
+                        "overhead": r.overhead,
+                        "sizes": r.sizes,
+                        "bound": r.bound,
+                    }
+                    for r in results
+                }
+            )
+        )
+        return
+    table = Table(title=f"checkpoints of a paper-scale run (60,000 episodes), every {every:,}")
+    heads = ("method", "batch s", "run s", "checkpoints", "their s", "overhead", "largest MB")
+    for col in (*heads, "replay + networks MB"):
+        table.add_column(col, justify="right")
+    for r in results:
+        table.add_row(
+            r.algorithm,
+            f"{r.batch_s:.3f}",
+            f"{r.run_s:.0f}",
+            str(len(r.checkpoint_s)),
+            f"{sum(r.checkpoint_s):.1f}",
+            f"{100 * r.overhead:.1f}%",
+            f"{max(r.sizes, default=0) / 1e6:.0f}",
+            f"{max(r.bound, default=0) / 1e6:.0f}",
+        )
+    console.print(table)
 
 
 def main() -> None:  # pragma: no cover - console entry point

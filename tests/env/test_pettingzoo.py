@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from pettingzoo.test import parallel_api_test, parallel_seed_test
+from pettingzoo.test import parallel_api_test, parallel_seed_test, render_test
 
 from ugvbench.env import SCENARIOS, ConfigError, parallel_env
 
@@ -55,3 +55,20 @@ def test_same_seed_same_episode_different_seed_different():
 def test_factory_validates_overrides():
     with pytest.raises(ConfigError, match="n_targets"):
         parallel_env("main", n_targets=-2)
+
+
+def test_rgb_array_rendering_passes_the_official_render_test_and_draws_the_state():
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    render_test(lambda render_mode=None: parallel_to_aec(parallel_env(render_mode=render_mode)))
+    env = parallel_env("main", render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    for _ in range(5):
+        env.step({a: np.ones(2) for a in env.agents})
+    later = env.render()
+    assert first.shape == later.shape == (480, 480, 3) and first.dtype == np.uint8
+    assert (first != later).any()  # the vehicles moved, and their trails grew
+    assert parallel_env("main").render() is None
+    with pytest.raises(ValueError, match="render_mode: 'video' is not one of"):
+        parallel_env("main", render_mode="video")

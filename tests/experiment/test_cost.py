@@ -227,7 +227,8 @@ def test_a_pettingzoo_scenario_gets_no_estimate_rather_than_commnavs(tmp_path: P
         'name = "spread"\ndescription = "d"\nalgorithms = ["maddpg"]\n'
         '[[variants]]\nname = "s"\nscenario = "mpe2.simple_spread_v3"\n'
         "[scales.paper]\nepisodes = 100\nseeds = 1\n[scales.small]\nepisodes = 10\nseeds = 1\n"
-        "[scales.smoke]\nepisodes = 10\nseeds = 1\n"
+        "[scales.smoke]\nepisodes = 10\nseeds = 1\n[scales.smoke.algo_overrides]\n"
+        "learning_starts = 50\n"
     )
     (planned,) = plan_runs(load_spec(str(spec)), "smoke")
     assert estimate_seconds(planned, load_timings()) is None

@@ -26,7 +26,7 @@ def _execute(pool: LocalPool, runs) -> tuple[list[str], list[Outcome], list[tupl
     pool.execute(
         runs,
         on_start=lambda r: started.append(r.run_id),
-        on_progress=lambda r, d, t, ret: progress.append((r.run_id, d, t)),
+        on_progress=lambda r, d, t, ret, ev: progress.append((r.run_id, d, t)),
         on_done=done.append,
     )
     return started, done, progress

@@ -340,6 +340,8 @@ seeds = 1
 [scales.smoke]
 episodes = 16
 seeds = 2
+[scales.smoke.algo_overrides]
+learning_starts = 50
 [scales.smoke.method_overrides.ga-maddpg]
 fitness = "random"
 """
@@ -386,3 +388,21 @@ def test_make_reproduce_small_runs_every_experiment():
     makefile = (Path(__file__).parents[2] / "Makefile").read_text()
     line = next(x for x in makefile.splitlines() if x.startswith("EXPERIMENTS :="))
     assert sorted(line.split(":=")[1].split()) == experiment_names()
+
+
+def test_a_scale_whose_runs_would_train_nothing_is_an_error_naming_it(tmp_path):
+    spec = load_spec(
+        str(_write(tmp_path, ABLATION.replace('"ga-maddpg", "maddpg"', '"ga-maddpg"')))
+    )
+    with pytest.raises(SpecError) as err:
+        plan_runs(spec, "small")  # 16 episodes: 400 transitions of 12,800
+    said = str(err.value)
+    assert "the small scale's update-fitness runs: ga-maddpg would take no gradient step" in said
+    assert "give at least 512 episodes" in said and "(scales.small.episodes" in said
+    only_zero = (
+        ABLATION.replace('"ga-maddpg", "maddpg"', '"zero"')
+        .replace('algo = { fitness = "return" }', "env = { n_obstacles = 2 }")
+        .replace('[scales.smoke.method_overrides.ga-maddpg]\nfitness = "random"\n', "")
+    )
+    spec = load_spec(str(_write(tmp_path, only_zero)))
+    assert len(plan_runs(spec, "small")) == 2  # a reference policy trains nothing by design

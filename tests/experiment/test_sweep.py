@@ -1,5 +1,6 @@
 """Sweeps: the store's layout, resume, failures, the lock, and a kill in the middle."""
 
+import json
 import os
 import signal
 import subprocess
@@ -112,6 +113,62 @@ def test_resume_after_sigkill_gives_the_uninterrupted_results(tiny_spec, tmp_pat
     report = run_sweep(_runs(tiny_spec), killed, workers=1)
     assert len(report.skipped) == done_before
     a, b = stored_tables(whole), stored_tables(killed)
+    for t in a:
+        pd.testing.assert_frame_equal(a[t], b[t])
+
+
+LONG_SPEC = """
+name = "tiny"
+description = "one run long enough to stop in the middle"
+algorithms = ["maddpg"]
+[[variants]]
+name = "small-world"
+scenario = "main"
+[scales.paper]
+episodes = 100
+seeds = 1
+[scales.small]
+episodes = 100
+seeds = 1
+[scales.smoke]
+episodes = 400
+seeds = 1
+num_envs = 4
+eval_every = 100
+eval_episodes = 2
+[scales.smoke.algo_overrides]
+batch_size = 16
+learning_starts = 50
+update_every = 5
+"""
+
+
+def test_a_sweep_stopped_mid_run_resumes_it_from_its_checkpoint(tmp_path):
+    """SIGTERM to a sweep's driver: its running run checkpoints at its next batch end; the
+    next sweep resumes the run there (and says so), and the stored run is the run
+    uninterrupted, bit for bit apart from wall-clock columns."""
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(LONG_SPEC)
+    whole, stopped = tmp_path / "whole", tmp_path / "stopped"
+    run_sweep(_runs(spec), whole, workers=1)
+    cmd = [sys.executable, "-m", "ugvbench.cli", "run", str(spec), "--scale", "smoke"]
+    cmd += ["--results", str(stopped), "--workers", "1", "--checkpoint-every", "40"]
+    log = tmp_path / "log"
+    with open(log, "w") as out:
+        proc = subprocess.Popen(cmd, start_new_session=True, stdout=out, stderr=out)
+    folder = stopped / "tiny" / "running" / _runs(spec)[0].run_id
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (folder / "checkpoint.json").exists():
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)  # the driver only: it asks its worker to stop
+    assert proc.wait(timeout=120) == 130
+    assert "running ones checkpointed in" in log.read_text()
+    record = json.loads((folder / "checkpoint.json").read_text())
+    assert 40 <= record["episodes"] < 400 and len(pd.read_parquet(folder / "live" / "episodes"))
+    report = run_sweep(_runs(spec), stopped, workers=1)
+    assert report.rerun == {} and len(report.completed) == 1
+    assert not folder.exists()  # the run is stored: its running folder is gone
+    a, b = stored_tables(whole), stored_tables(stopped)
     for t in a:
         pd.testing.assert_frame_equal(a[t], b[t])
 

@@ -10,7 +10,12 @@ The loop (:mod:`ugvbench.experiment.runner`) makes exactly these calls, no other
 - per evaluation: :meth:`Learner.begin_episodes` (``explore=False``), then :meth:`Learner.act`
   every step;
 - at the end of the run: :meth:`Learner.policy_state_dict` and :attr:`Learner.config` (stored
-  as the resolved config).
+  as the resolved config);
+- at a checkpoint, between batches: :meth:`Learner.state_dict`, and on resume
+  :meth:`Learner.load_state_dict` into a learner built with the same spec, config and seed.
+  Both read the learner's attributes (:mod:`ugvbench.algos.core.state`), so a method's state
+  is checkpointed whole without a line of its own; ``checkpoint_exclude`` names what its
+  constructor rebuilds and a checkpoint need not hold.
 
 What a learner declares, as class attributes: ``name``, ``discrete_actions``,
 ``hyperparameter_names`` (the config fields :meth:`Learner.hyperparameters` reports, logged as
@@ -31,6 +36,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from ugvbench.algos.core.state import capture, restore
 from ugvbench.env import CommNavConfig, CommNavCore
 
 __all__ = [
@@ -139,6 +145,8 @@ class Learner(ABC):
     hyperparameter_names: ClassVar[tuple[str, ...]] = ()
     #: Update-record columns beyond :data:`RECORD_COLUMNS`: name -> dtype.
     record_columns: ClassVar[dict[str, str]] = {}
+    #: Attributes a checkpoint leaves out: what the constructor rebuilds from its arguments.
+    checkpoint_exclude: ClassVar[tuple[str, ...]] = ("spec",)
 
     config: Any
     #: Environment transitions observed so far (logged with every update record).
@@ -214,6 +222,39 @@ class Learner(ABC):
     @abstractmethod
     def policy_state_dict(self) -> dict[str, torch.Tensor]:
         """The decentralised policies' weights (loadable with ``weights_only=True``)."""
+
+    def load_policy_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        """Load :meth:`policy_state_dict`'s weights to act with them (``ugvbench eval``):
+        ``<module>.<name>`` entries into that module, a bare ``<name>`` into that tensor. A
+        :class:`ValueError` when the policy was trained on observations of other sizes."""
+        dims = state.get("obs_dims")
+        if dims is not None and tuple(dims.tolist()) != tuple(self.spec.obs_dims):
+            raise ValueError(
+                f"the policy acts on observations of sizes {tuple(dims.tolist())}, this "
+                f"environment gives {tuple(self.spec.obs_dims)}: another number of vehicles, "
+                "targets or obstacles"
+            )
+        modules: dict[str, dict[str, torch.Tensor]] = {}
+        for key, value in state.items():
+            head, _, rest = key.partition(".")
+            if rest:
+                modules.setdefault(head, {})[rest] = value
+            elif key != "obs_dims":
+                with torch.no_grad():
+                    getattr(self, key).copy_(value)
+        for head, weights in modules.items():
+            getattr(self, head).load_state_dict(weights)
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything the next step depends on (networks, targets, optimisers, replay,
+        generators, counters, a controller's state), as tensors and plain values
+        (:func:`ugvbench.algos.core.state.capture`; loadable with ``weights_only=True``)."""
+        return capture(self, exclude=self.checkpoint_exclude)
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue from :meth:`state_dict`'s tree; the learner was built with the same spec,
+        config and seed."""
+        restore(self, state)
 
     @classmethod
     def planned_updates(cls, config: Any, episodes: int, num_envs: int, max_steps: int) -> int:

@@ -210,6 +210,8 @@ class NavigatorBS(ScriptedNavigator):
 
     name: ClassVar[str] = "navigator-bs"
     config: NavigatorBSConfig  # type: ignore[assignment]
+    #: the radio model and the scenario's constants are rebuilt from the spec
+    checkpoint_exclude: ClassVar[tuple[str, ...]] = ("spec", "_radio", "_env")
 
     def __init__(self, spec: EnvSpec, config: NavigatorBSConfig, seed: int) -> None:
         lay = spec.layout

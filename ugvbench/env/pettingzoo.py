@@ -19,6 +19,7 @@ from pettingzoo import ParallelEnv
 
 from ugvbench.env.config import CommNavConfig, scenario_config
 from ugvbench.env.core import CommNavCore, StepInfo
+from ugvbench.env.render import close_window, show_frame
 
 __all__ = ["CommNavParallelEnv", "parallel_env"]
 
@@ -28,16 +29,24 @@ class CommNavParallelEnv(ParallelEnv):
 
     metadata: ClassVar[dict[str, Any]] = {
         "name": "commnav_v0",
-        "render_modes": [],
+        "render_modes": ["rgb_array", "human"],
+        "render_fps": 6,
         "is_parallelizable": True,
     }
 
-    def __init__(self, config: CommNavConfig) -> None:
+    def __init__(self, config: CommNavConfig, render_mode: str | None = None) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']} "
+                "(or None)"
+            )
         self.config = config
         self.core = CommNavCore(config, num_envs=1)
         self.possible_agents = list(self.core.agents)
         self.agents: list[str] = []
-        self.render_mode = None
+        self.render_mode = render_mode
+        self._trails: list[np.ndarray] = []  # the UGVs' positions since the reset (render)
+        self._drawer: Any = None
         self._obs_spaces = {
             a: spaces.Box(-np.inf, np.inf, shape=(d,), dtype=np.float32)
             for a, d in zip(self.possible_agents, self.core.obs_dims, strict=True)
@@ -66,6 +75,7 @@ class CommNavParallelEnv(ParallelEnv):
         """Start an episode; ``seed`` makes it (and the episodes after it) repeatable."""
         obs = self.core.reset(seed=seed)
         self.agents = list(self.possible_agents)
+        self._trails = [self._ugv_positions()]
         return self._obs_dict(obs), {a: {} for a in self.agents}
 
     def step(
@@ -91,6 +101,7 @@ class CommNavParallelEnv(ParallelEnv):
                 if name in actions:
                     a[0, i] = int(actions[name])
         obs, reward, truncated, info = self.core.step(a)
+        self._trails.append(self._ugv_positions())
         r = float(reward[0])
         agents = self.agents
         obs_d = self._obs_dict(obs)
@@ -101,6 +112,44 @@ class CommNavParallelEnv(ParallelEnv):
         if truncated:
             self.agents = []
         return obs_d, rewards, terminations, truncations, infos
+
+    def render(self) -> np.ndarray | None:
+        """``render_mode="rgb_array"``: the current state as an (H, W, 3) uint8 picture (the
+        UGVs each in its own colour with its trail and SIR, the mobile BS over the mean-SIR
+        map, targets, obstacles; :class:`ugvbench.env.render.FrameDrawer`). ``"human"``: the
+        same picture in a matplotlib window where a display exists (none on a headless
+        machine), returning None. None without a render mode."""
+        if self.render_mode is None:
+            return None
+        frame = self._frame()
+        if self.render_mode == "human":
+            show_frame(frame, self.metadata["render_fps"])
+            return None
+        return frame
+
+    def close(self) -> None:
+        """Close a human-mode window, if one was opened."""
+        close_window()
+
+    def _frame(self) -> np.ndarray:
+        from ugvbench.env.render import FrameDrawer  # matplotlib only when drawing
+
+        if self._drawer is None:
+            self._drawer = FrameDrawer(self.config)
+        core, m, v = self.core, self.core.n_ugvs, self.core.n_vehicles
+        trails = np.stack(self._trails, axis=1) if self._trails else np.zeros((m, 0, 2))
+        return self._drawer.draw(
+            core.pos[0, :m],
+            core.pos[0, m:v],
+            core.targets[0],
+            core.pos[0, v:],
+            core.sir[0],
+            trails=list(trails),
+            title=f"{self.metadata['name']}: step {len(self._trails) - 1}",
+        )
+
+    def _ugv_positions(self) -> np.ndarray:
+        return self.core.pos[0, : self.core.n_ugvs].copy()
 
     def state(self) -> np.ndarray:
         """Global state: all positions and velocities, targets and UGV SIRs."""
@@ -127,9 +176,12 @@ class CommNavParallelEnv(ParallelEnv):
         return out
 
 
-def parallel_env(scenario: str = "main", **overrides: Any) -> CommNavParallelEnv:
-    """A PettingZoo ParallelEnv of a named scenario with config ``overrides`` (SPEC 2).
+def parallel_env(
+    scenario: str = "main", render_mode: str | None = None, **overrides: Any
+) -> CommNavParallelEnv:
+    """A PettingZoo ParallelEnv of a named scenario with config ``overrides`` (SPEC 2);
+    ``render_mode="rgb_array"`` makes :meth:`CommNavParallelEnv.render` return pictures.
 
     Example: ``parallel_env("main", mobile_bs=False, continuous_actions=False)``.
     """
-    return CommNavParallelEnv(scenario_config(scenario, **overrides))
+    return CommNavParallelEnv(scenario_config(scenario, **overrides), render_mode=render_mode)

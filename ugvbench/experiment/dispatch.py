@@ -18,17 +18,21 @@ import multiprocessing as mp
 import os
 import signal
 import socket
+import threading
 import time
 import traceback
 from collections import deque
 from collections.abc import Callable
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from multiprocessing.connection import Connection, wait
+from pathlib import Path
 from typing import Any
 
 import torch
 
+from ugvbench.experiment.checkpoint import Checkpointing, stop_on_signals
 from ugvbench.experiment.runner import RunConfig, RunResult, run
 from ugvbench.experiment.spec import PlannedRun
 
@@ -58,7 +62,13 @@ class Outcome:
         return self.result is not None
 
 
-ProgressFn = Callable[[PlannedRun, int, int, float], None]
+#: ``on_progress(run, episodes done, episodes, batch return, last evaluation return)``
+ProgressFn = Callable[[PlannedRun, int, int, float, float], None]
+#: What a run does beside training, as :func:`run_portable`'s keyword arguments:
+#: ``checkpoint`` (:class:`Checkpointing`'s arguments) and ``tensorboard`` (a folder).
+ExtrasFn = Callable[[PlannedRun], dict[str, Any]]
+#: Seconds a worker has, once asked to stop, to checkpoint before it is killed.
+STOP_GRACE_S = 120.0
 
 
 def _inject_fault(spec: str, seed: int) -> None:
@@ -76,16 +86,30 @@ def _inject_fault(spec: str, seed: int) -> None:
 def run_portable(
     config: dict[str, Any],
     fault: str = "",
-    progress: Callable[[int, int, float], None] | None = None,
+    progress: Callable[[int, int, float, float], None] | None = None,
+    checkpoint: dict[str, Any] | None = None,
+    tensorboard: str | None = None,
 ) -> tuple[RunResult, bytes]:
     """Run a config and return its result with the weights as ``torch.save`` bytes (to send).
 
     Torch's multiprocessing pickler would share tensors through file descriptors of the
-    worker, which exits; bytes travel anywhere (a pipe, Ray's object store).
+    worker, which exits; bytes travel anywhere (a pipe, Ray's object store). ``checkpoint``:
+    :class:`Checkpointing`'s arguments (the run's folder, its cadence, whether to resume); a
+    SIGINT or SIGTERM then checkpoints at the next batch end and stops the run
+    (:class:`Interrupted`). ``tensorboard``: a folder for the run's TensorBoard logs.
     """
     _inject_fault(fault, config["seed"])
     torch.set_num_threads(1)
-    result = run(RunConfig(**config), progress=progress)
+    board = Path(tensorboard) if tensorboard else None
+    if checkpoint is None:
+        result = run(RunConfig(**config), progress=progress, tensorboard=board)
+    else:
+        saving = Checkpointing(**checkpoint)
+        main = threading.current_thread() is threading.main_thread()
+        with stop_on_signals(saving.stop) if main else nullcontext():
+            result = run(
+                RunConfig(**config), progress=progress, checkpoint=saving, tensorboard=board
+            )
     buf = io.BytesIO()
     torch.save(result.policy, buf)
     result.policy = {}
@@ -98,18 +122,25 @@ def _restore(payload: tuple[RunResult, bytes]) -> RunResult:
     return result
 
 
-def _worker(config: dict[str, Any], conn: Connection, progress: Any, key: int, fault: str) -> None:
+def _worker(
+    config: dict[str, Any],
+    conn: Connection,
+    progress: Any,
+    key: int,
+    fault: str,
+    extras: dict[str, Any],
+) -> None:
     """Run one config in this process and send ("ok", RunResult) or ("error", traceback)."""
     try:
         last = [0.0]
 
-        def report(done: int, total: int, ret: float) -> None:
+        def report(done: int, total: int, ret: float, evaluation: float) -> None:
             now = time.monotonic()
             if now - last[0] > 0.25 or done == total:
                 last[0] = now
-                progress.put((key, done, total, ret))
+                progress.put((key, done, total, ret, evaluation))
 
-        conn.send(("ok", run_portable(config, fault, report)))
+        conn.send(("ok", run_portable(config, fault, report, **extras)))
     except BaseException:  # report everything, KeyboardInterrupt included
         conn.send(("error", traceback.format_exc()))
     finally:
@@ -137,9 +168,14 @@ class LocalPool:
         on_start: Callable[[PlannedRun], None],
         on_progress: ProgressFn,
         on_done: Callable[[Outcome], None],
+        extras: ExtrasFn | None = None,
     ) -> None:
-        """Run everything; call back as runs start, progress and end (in this process)."""
+        """Run everything; call back as runs start, progress and end (in this process).
+        ``extras(run)``: where each run checkpoints and logs (:data:`ExtrasFn`); interrupted,
+        each running run is asked to stop (SIGTERM), checkpoints and ends within
+        :data:`STOP_GRACE_S`."""
         pending = deque(enumerate(runs))
+        more = extras or (lambda r: {})
         fault = os.environ.get("UGVBENCH_FAULT", "")  # read here: workers fork from a server
         progress = self._ctx.Queue()
         active: dict[int, tuple[Any, Connection, PlannedRun, str]] = {}
@@ -150,7 +186,7 @@ class LocalPool:
                     parent, child = self._ctx.Pipe(duplex=False)
                     proc = self._ctx.Process(
                         target=_worker,
-                        args=(asdict(r.config), child, progress, key, fault),
+                        args=(asdict(r.config), child, progress, key, fault, more(r)),
                         daemon=True,
                     )
                     proc.start()
@@ -161,9 +197,9 @@ class LocalPool:
                 waitables += [p.sentinel for p, _, _, _ in active.values()]
                 wait(waitables, timeout=0.2)
                 while not progress.empty():
-                    key, done, total, ret = progress.get_nowait()
+                    key, *values = progress.get_nowait()
                     if key in active:
-                        on_progress(active[key][2], done, total, ret)
+                        on_progress(active[key][2], *values)
                 for key in list(active):
                     proc, conn, r, started = active[key]
                     outcome = self._collect(proc, conn, r, started)
@@ -171,9 +207,14 @@ class LocalPool:
                         del active[key]
                         on_done(outcome)
         finally:
-            for proc, conn, _, _ in active.values():  # interrupted: stop what still runs
+            for proc, _, _, _ in active.values():  # interrupted: checkpoint and stop
                 proc.terminate()
-                proc.join(timeout=5)
+            deadline = time.monotonic() + STOP_GRACE_S
+            for proc, conn, _, _ in active.values():
+                proc.join(timeout=max(0.0, deadline - time.monotonic()))
+                if proc.is_alive():
+                    proc.kill()
+                    proc.join(timeout=5)
                 conn.close()
             progress.close()
 
@@ -265,8 +306,11 @@ class RayPool:
         on_start: Callable[[PlannedRun], None],
         on_progress: ProgressFn,
         on_done: Callable[[Outcome], None],
+        extras: ExtrasFn | None = None,
     ) -> None:
-        """Submit every run, then hand back outcomes as they finish."""
+        """Submit every run, then hand back outcomes as they finish; ``extras`` as for
+        :meth:`LocalPool.execute` (its folders are paths on the node that runs the task: a
+        run resumes from its checkpoint where the node shares the store's file system)."""
         import ray
 
         fault = os.environ.get("UGVBENCH_FAULT", "")
@@ -277,7 +321,8 @@ class RayPool:
             task = ray.remote(num_cpus=1, max_retries=0)(run_portable)
             started = datetime.now(UTC).isoformat()
             for r in runs:
-                refs[task.remote(asdict(r.config), fault)] = r
+                more = extras(r) if extras else {}
+                refs[task.remote(asdict(r.config), fault, None, **more)] = r
                 on_start(r)
             while refs:
                 ready, _ = ray.wait(list(refs), num_returns=1, timeout=0.5)
@@ -287,7 +332,8 @@ class RayPool:
                         outcome = Outcome(r, _restore(ray.get(ref)), None, started)
                     except Exception as err:  # a raised task, a dead worker, a lost node
                         outcome = Outcome(r, None, f"{type(err).__name__}: {err}", started)
-                    on_progress(r, r.config.episodes, r.config.episodes, float("nan"))
+                    nan = float("nan")
+                    on_progress(r, r.config.episodes, r.config.episodes, nan, nan)
                     on_done(outcome)
         finally:
             for ref in refs:  # interrupted: cancel what has not come back

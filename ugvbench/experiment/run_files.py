@@ -21,13 +21,15 @@ import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 import torch
 
-from ugvbench.experiment.runner import RunResult
 from ugvbench.lockfile import lock_provenance
+
+if TYPE_CHECKING:
+    from ugvbench.experiment.runner import RunResult
 
 __all__ = [
     "RUN_FILES",

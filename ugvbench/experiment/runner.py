@@ -23,6 +23,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -34,6 +35,18 @@ from ugvbench.algos.registry import get, make_config
 from ugvbench.config_values import FieldError, check_pettingzoo_args
 from ugvbench.env import scenario_config
 from ugvbench.env.pz_batch import is_pettingzoo_scenario
+from ugvbench.experiment.checkpoint import (
+    CheckpointError,
+    Checkpointing,
+    Interrupted,
+    LiveTables,
+    clear_run_folder,
+    pack_rows,
+    read_checkpoint,
+    remove_leftovers,
+    unpack_rows,
+    write_checkpoint,
+)
 from ugvbench.experiment.divergence import DivergedError, bounds_for, check_record, check_returns
 from ugvbench.experiment.envs import TRAJECTORY_COLUMNS, RunEnv, make_run_env
 
@@ -42,10 +55,15 @@ __all__ = [
     "RUN_LIMITS",
     "TRAJECTORY_EPISODES",
     "WALL_COLUMNS",
+    "Checkpointing",
     "DivergedError",
+    "Interrupted",
     "RunConfig",
     "RunResult",
     "batch_schedule",
+    "budget_problem",
+    "episode_length",
+    "play",
     "run",
 ]
 
@@ -56,7 +74,9 @@ WALL_COLUMNS = ("wall_s",)
 #: Final-evaluation episodes whose paths are kept (the ``trajectories`` table, Fig. 8).
 TRAJECTORY_EPISODES = 4
 
-ProgressFn = Callable[[int, int, float], None]
+#: ``progress(episodes_done, episodes, mean return of the last batch, mean return of the
+#: last evaluation (NaN before the first))``, after every batch of training episodes
+ProgressFn = Callable[[int, int, float, float], None]
 
 #: The bounds of a run's integer settings (a typo such as ``seeds = 10**9`` is named at once).
 RUN_LIMITS: dict[str, tuple[int, int]] = {
@@ -155,6 +175,44 @@ class _Loop:
         self.trajectory_frames: list[pd.DataFrame] = []
         self.start = time.perf_counter()
 
+    @property
+    def last_evaluation(self) -> float:
+        """The mean return of the latest evaluation's episodes (NaN before the first)."""
+        rows = self.eval_rows
+        if not rows:
+            return float("nan")
+        last = [r["return"] for r in rows[-self.cfg.eval_episodes :]]
+        return float(np.mean(last))
+
+    @property
+    def tables(self) -> dict[str, list[dict[str, Any]]]:
+        """The rows so far of the tables that grow during training."""
+        return {"episodes": self.episode_rows, "updates": self.update_rows, "evals": self.eval_rows}
+
+    def state_dict(self, done: int, round_: int) -> dict[str, Any]:
+        """The loop between batches, whole: what a checkpoint holds (:mod:`.checkpoint`)."""
+        return {
+            "learner": self.learner.state_dict(),
+            "torch_rng": torch.get_rng_state(),
+            "done": done,
+            "round": round_,
+            "timing": dict(self.timing),
+            "elapsed_s": time.perf_counter() - self.start,
+            "tables": {name: pack_rows(rows) for name, rows in self.tables.items()},
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> tuple[int, int]:
+        """Continue from :meth:`state_dict`; returns (episodes done, evaluation round)."""
+        self.learner.load_state_dict(state["learner"])
+        torch.set_rng_state(state["torch_rng"])
+        self.timing.update(state["timing"])
+        self.start = time.perf_counter() - state["elapsed_s"]
+        tables = {name: unpack_rows(packed) for name, packed in state["tables"].items()}
+        self.episode_rows = tables["episodes"]
+        self.update_rows = tables["updates"]
+        self.eval_rows = tables["evals"]
+        return state["done"], state["round"]
+
     def train_batch(self, first: int, b: int) -> dict[str, np.ndarray]:
         """Episodes ``first .. first + b - 1``, stepped together; returns their metrics."""
         envs, learner, t = self.env.batch(b), self.learner, self.timing
@@ -192,13 +250,6 @@ class _Loop:
         t["learn_s"] += time.perf_counter() - tick
         return metrics
 
-    def record_paths(self, num_envs: int, keep: int, step: int) -> None:
-        """The first ``keep`` evaluation episodes' positions at ``step`` (Fig. 8), where the
-        environment has them (:meth:`RunEnv.paths`; static entities at step 0)."""
-        frame = self.env.paths(num_envs, keep, step) if keep else None
-        if frame is not None:
-            self.trajectory_frames.append(frame)
-
     def log_updates(self, records: list[UpdateRecord], hp: dict[str, float], episode: int) -> None:
         """The update table's rows: each record with the transitions so far and ``hp`` (the
         hyperparameters in force for the batch), unless the record gives its step's own.
@@ -215,17 +266,9 @@ class _Loop:
         if n == 0:
             return
         tick = time.perf_counter()
-        envs = self.env.batch(n)
-        obs = envs.reset(_episode_seeds(EVAL_SEED, 0, n))
-        self.learner.begin_episodes(n, explore=False)
-        acc = self.env.accumulator(n)
-        keep = min(n, TRAJECTORY_EPISODES) if record_paths else 0
-        self.record_paths(n, keep, 0)
-        for t in range(1, self.env.max_steps + 1):
-            obs, reward, _, info = envs.step(self.learner.act(obs, explore=False))
-            acc.add(reward, info)
-            self.record_paths(n, keep, t)
-        metrics = acc.result()
+        keep = TRAJECTORY_EPISODES if record_paths else 0
+        metrics, paths = play(self.learner, self.env, n, keep_paths=keep)
+        self.trajectory_frames += paths
         check_returns(metrics["return"], after, self.bounds, evaluation=True)
         for i in range(n):
             row = {"eval_round": round_, "after_episodes": after, "eval_episode": i}
@@ -233,6 +276,75 @@ class _Loop:
         self.timing["eval_s"] += time.perf_counter() - tick
         if self.on_evaluate is not None:
             self.on_evaluate(self.learner, self.env, after)
+
+
+def play(
+    learner: Learner, env: RunEnv, n: int, first_seed: int = 0, keep_paths: int = 0
+) -> tuple[dict[str, np.ndarray], list[pd.DataFrame]]:
+    """``n`` deterministic episodes of ``learner`` on ``env``, stepped together, on the
+    evaluation seeds ``first_seed .. first_seed + n - 1`` (episode i seeded by
+    ``SeedSequence([EVAL_SEED, 1, first_seed + i])``; a run's evaluations use 0 .. n - 1).
+    Returns the episodes' metrics (SPEC 6, (n,) each) and, for the first ``keep_paths``
+    episodes, their paths, one frame per step (:meth:`RunEnv.paths`; static entities at 0)."""
+    envs = env.batch(n)
+    obs = envs.reset(_episode_seeds(EVAL_SEED, first_seed, n))
+    learner.begin_episodes(n, explore=False)
+    acc = env.accumulator(n)
+    keep = min(n, keep_paths)
+    frames: list[pd.DataFrame] = []
+
+    def record(step: int) -> None:
+        frame = env.paths(n, keep, step) if keep else None
+        if frame is not None:
+            frames.append(frame)
+
+    record(0)
+    for t in range(1, env.max_steps + 1):
+        obs, reward, _, info = envs.step(learner.act(obs, explore=False))
+        acc.add(reward, info)
+        record(t)
+    return acc.result(), frames
+
+
+def episode_length(cfg: RunConfig) -> int:
+    """Steps per episode of the run's environment (a PettingZoo one is built to ask it)."""
+    if is_pettingzoo_scenario(cfg.scenario):
+        config = make_config(cfg.algorithm, **cfg.algo_overrides)
+        discrete = get(cfg.algorithm).learner.uses_discrete_actions(config)
+        return make_run_env(cfg.scenario, cfg.env_overrides, discrete).max_steps
+    return scenario_config(cfg.scenario, **cfg.env_overrides).max_steps
+
+
+def budget_problem(cfg: RunConfig) -> str | None:
+    """Why the run would train nothing, or None: a learning method whose budget never
+    reaches its first gradient step (an off-policy replay that never fills to
+    ``learning_starts``). Reference policies train nothing by design."""
+    entry = get(cfg.algorithm)
+    if not entry.learner.trains:
+        return None
+    config = make_config(cfg.algorithm, **cfg.algo_overrides)
+    steps = episode_length(cfg)
+    if entry.learner.planned_updates(config, cfg.episodes, cfg.num_envs, steps):
+        return None
+    transitions = cfg.episodes * steps
+    starts = getattr(config, "learning_starts", None)
+    why = f"its {cfg.episodes:,} episodes give {transitions:,} transitions"
+    if starts is not None:
+        why += f", and learning starts at {starts:,} (learning_starts)"
+    high = cfg.episodes * 2  # the fewest episodes that train, by doubling then bisection
+    while high <= RUN_LIMITS["episodes"][1] and not entry.learner.planned_updates(
+        config, high, cfg.num_envs, steps
+    ):
+        high *= 2
+    low = cfg.episodes
+    while high - low > 1:
+        mid = (low + high) // 2
+        if entry.learner.planned_updates(config, mid, cfg.num_envs, steps):
+            high = mid
+        else:
+            low = mid
+    fix = f"give at least {high:,} episodes" + (", or a smaller learning_starts" if starts else "")
+    return f"{cfg.algorithm} would take no gradient step: {why}; {fix}"
 
 
 def batch_schedule(episodes: int, num_envs: int, eval_every: int) -> list[tuple[int, bool]]:
@@ -255,24 +367,56 @@ def run(
     cfg: RunConfig,
     progress: ProgressFn | None = None,
     on_evaluate: EvaluateHook | None = None,
+    checkpoint: Checkpointing | None = None,
+    tensorboard: Path | None = None,
 ) -> RunResult:
-    """Train one run; ``progress(episodes_done, episodes, mean_return_of_last_batch)``;
+    """Train one run; ``progress`` (:data:`ProgressFn`) after every batch;
     ``on_evaluate(learner, env, episodes_done)`` after each evaluation (e.g. a diagnostic;
-    it must leave the learner as it found it, so that the run stays a function of cfg)."""
+    it must leave the learner as it found it, so that the run stays a function of cfg).
+
+    ``checkpoint``: grow the tables in its folder and checkpoint there, starting from the
+    folder's checkpoint when there is one (:mod:`ugvbench.experiment.checkpoint`); the result
+    is the same as without. A stop signal ends the run with :class:`Interrupted` after a
+    checkpoint. ``tensorboard``: a folder for TensorBoard logs of the run
+    (:mod:`ugvbench.experiment.tensorboard`)."""
     previous_threads = torch.get_num_threads()
     torch.set_num_threads(cfg.threads)
+    board = None
     try:
         loop = _Loop(cfg, on_evaluate)
         done, round_ = 0, 0
-        loop.evaluate(0, round_)
+        live = _start(loop, cfg, checkpoint)
+        if live is not None and live.resumed is not None:
+            done, round_ = loop.load_state_dict(live.resumed)
+            live.resumed = None
+        if tensorboard is not None:
+            from ugvbench.experiment.tensorboard import TensorBoardLog
+
+            board = TensorBoardLog(tensorboard, start=done)
+        if done == 0:
+            loop.evaluate(0, round_)
+            if board is not None:
+                board.evaluation(0, loop.eval_rows)
+        passed = 0
         for b, evaluate in batch_schedule(cfg.episodes, cfg.num_envs, cfg.resolved_eval_every):
+            passed += b
+            if passed <= done:  # batches a resumed run has done
+                continue
+            seen = (len(loop.episode_rows), len(loop.update_rows), len(loop.eval_rows))
             metrics = loop.train_batch(done, b)
             done += b
             if evaluate:
                 round_ += 1
                 loop.evaluate(done, round_, record_paths=done == cfg.episodes)
+            if board is not None:
+                board.batch(done, loop.episode_rows[seen[0] :], loop.update_rows[seen[1] :])
+                if evaluate:
+                    board.evaluation(done, loop.eval_rows[seen[2] :])
             if progress is not None:
-                progress(done, cfg.episodes, float(metrics["return"].mean()))
+                ret = float(metrics["return"].mean())
+                progress(done, cfg.episodes, ret, loop.last_evaluation)
+            if live is not None:
+                live.after_batch(loop, done, round_)
         timing = dict(loop.timing, total_s=time.perf_counter() - loop.start)
         return RunResult(
             episodes=pd.DataFrame(loop.episode_rows),
@@ -288,7 +432,60 @@ def run(
             },
         )
     finally:
+        if board is not None:
+            board.close()
         torch.set_num_threads(previous_threads)
+
+
+class _Live:
+    """A run's folder while it trains: its growing tables, its checkpoints (the cadence of
+    :class:`Checkpointing`) and the checkpoint it resumes from."""
+
+    def __init__(self, cfg: RunConfig, checkpoint: Checkpointing) -> None:
+        self.cfg, self.checkpoint = cfg, checkpoint
+        self.config = asdict(cfg)
+        self.tables = LiveTables(checkpoint.folder)
+        self.resumed: dict[str, Any] | None = None
+        self.last = 0
+
+    def after_batch(self, loop: _Loop, done: int, round_: int) -> None:
+        """Flush the tables when due; checkpoint when due or asked to stop (never at the end)."""
+        c = self.checkpoint
+        due = c.every > 0 and done // c.every > self.last // c.every
+        if done < self.cfg.episodes and (due or c.stop):
+            self.tables.flush(loop.tables)
+            state = loop.state_dict(done, round_)
+            write_checkpoint(c.folder, self.config, done, state, self.tables)
+            self.last = done
+            if c.stop:
+                raise Interrupted(done, c.folder)
+        elif time.monotonic() - self.tables.last_flush >= c.flush_s or done == self.cfg.episodes:
+            self.tables.flush(loop.tables)
+
+
+def _start(loop: _Loop, cfg: RunConfig, checkpoint: Checkpointing | None) -> _Live | None:
+    """The run's folder made ready: resumed from its checkpoint, or emptied."""
+    if checkpoint is None:
+        return None
+    live = _Live(cfg, checkpoint)
+    checkpoint.folder.mkdir(parents=True, exist_ok=True)
+    remove_leftovers(checkpoint.folder)
+    found = None
+    if checkpoint.resume:
+        try:
+            found = read_checkpoint(checkpoint.folder, live.config)
+        except CheckpointError as err:
+            if checkpoint.on_refused == "error":
+                raise
+            checkpoint.refused = str(err)
+    if found is None:  # from episode 0: what an earlier start left goes
+        clear_run_folder(checkpoint.folder)
+        checkpoint.folder.mkdir(parents=True, exist_ok=True)
+        return live
+    state, meta = found
+    live.tables.resume(meta["parts"], meta["rows"])
+    live.resumed, live.last = state, int(meta["episodes"])
+    return live
 
 
 def _update_columns(loop: _Loop) -> list[str] | None:

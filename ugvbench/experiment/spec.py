@@ -26,7 +26,7 @@ from ugvbench import __version__
 from ugvbench.algos import registry
 from ugvbench.config_values import FieldError
 from ugvbench.experiment.envs import ENV_ERRORS, env_config
-from ugvbench.experiment.runner import RUN_LIMITS, RunConfig
+from ugvbench.experiment.runner import RUN_LIMITS, RunConfig, budget_problem
 from ugvbench.inputs import load_toml
 
 __all__ = [
@@ -482,6 +482,11 @@ def _iter_runs(
                     env_overrides=dict(variant.env),
                     algo_overrides=overrides,
                 )
+                if seed == 0 and (problem := budget_problem(cfg)) is not None:
+                    raise SpecError(
+                        f"{spec.name}: the {scale} scale's {variant.name} runs: {problem} "
+                        f"(scales.{scale}.episodes, or --episodes)"
+                    )
                 payload = {
                     "env": env,
                     "algorithm": name,

@@ -372,6 +372,16 @@ class ExperimentStore:
         suffix = {"policies": ".pt", "manifests": ".json"}.get(kind, ".parquet")
         return self.dir / kind / f"{run_id}{suffix}"
 
+    def running_dir(self, run_id: str) -> Path:
+        """The folder of a run while it trains: its growing tables and checkpoints
+        (:mod:`ugvbench.experiment.checkpoint`), removed once the run is stored; a run
+        interrupted there resumes from its checkpoint (``run_id`` must be a slug)."""
+        self.path("manifests", run_id)  # validates the id
+        folder = self.dir / "running"
+        if folder.is_symlink() or (folder.exists() and not folder.is_dir()):
+            raise StoreError(f"{folder}: not a folder of the store (a link or a file); move it")
+        return folder / run_id
+
     def _load_manifest(self, path: Path) -> tuple[dict[str, Any] | None, str]:
         """A manifest file's object, or None and why it is not one of this folder's."""
         try:

@@ -5,30 +5,41 @@ hash its manifest records) is skipped; missing, failed, partial and changed ones
 and the sweep says which and why; ``force`` reruns everything, and a forced rerun that fails
 keeps the complete result stored before. The output folder must be writable before any run
 starts, and the store's lock keeps two sweeps off one folder. Progress: a rich display of
-runs done / running / failed with an ETA, and one episode bar per running run. Runs are
+runs done / running / failed with an ETA, and one episode bar per running run, on a
+terminal; plain lines in a log (:mod:`ugvbench.experiment.progress`). Runs are
 dispatched longest first by their estimated time (:mod:`ugvbench.experiment.cost`), so that a
 pool of workers does not end on one long run.
+
+Each run trains in ``<store>/running/<run_id>/``: its tables grow there as it goes, and it
+checkpoints there every ``checkpoint_every`` episodes (:mod:`ugvbench.experiment.checkpoint`).
+Interrupted (Ctrl-C, SIGTERM), every running run checkpoints at its next batch end; killed,
+it has its last checkpoint. The next sweep resumes each such run from its checkpoint, so an
+interruption costs at most one checkpoint interval per running run; the folder goes once the
+run is stored. ``--force`` starts every run from episode 0.
 """
 
 from __future__ import annotations
 
+import signal
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    TaskID,
-    TextColumn,
-    TimeElapsedColumn,
-    TimeRemainingColumn,
-)
 
+from ugvbench.experiment.checkpoint import (
+    DEFAULT_CHECKPOINT_EVERY,
+    CheckpointError,
+    clear_run_folder,
+    read_manifest,
+)
 from ugvbench.experiment.cost import TimingsError, load_timings, longest_first
 from ugvbench.experiment.dispatch import LocalPool, Outcome, RayPool, check_ray_address
+from ugvbench.experiment.progress import ProgressBars, ProgressLines, format_eta, is_terminal
 from ugvbench.experiment.run_files import check_writable
 from ugvbench.experiment.spec import PlannedRun
 from ugvbench.experiment.store import ExperimentStore, RunState
@@ -64,8 +75,13 @@ def run_sweep(
     console: Console | None = None,
     backend: str = "local",
     ray_address: str | None = None,
+    checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY,
+    tensorboard: Path | None = None,
 ) -> SweepReport:
-    """Run what is not stored yet; see the module docstring. ``backend``: local or ray."""
+    """Run what is not stored yet; see the module docstring. ``backend``: local or ray;
+    ``checkpoint_every``: episodes between a run's checkpoints (0: only when interrupted);
+    ``tensorboard``: a folder for TensorBoard logs, one subfolder per run
+    (``<experiment>/<method>-<variant>-seed<k>-<run_id>``)."""
     if backend not in ("local", "ray"):
         raise ValueError(f"--backend: unknown backend {backend!r}; choose local or ray")
     if backend == "ray" and ray_address and runs:
@@ -96,6 +112,10 @@ def run_sweep(
                     report.rerun[r.run_id] = s
                 todo.append(r)
         _say_plan(console, report, todo, states)
+        if force:
+            for r in todo:
+                clear_run_folder(store.running_dir(r.run_id))
+        _say_resumed(console, store, todo)
         store.manifests()  # what lies in the folder but is not its runs: said, never used
         foreign = {p: why for p, why in store.skipped.items() if p.stem not in states}
         if foreign:
@@ -107,9 +127,63 @@ def run_sweep(
             )
         if todo:
             pool = RayPool(ray_address) if backend == "ray" else LocalPool(workers)
-            _dispatch(longest_first(todo, _timings(console)), store, pool, console, report)
+
+            def extras(r: PlannedRun) -> dict[str, Any]:
+                folder = store.running_dir(r.run_id)
+                out: dict[str, Any] = {
+                    "checkpoint": {
+                        "folder": str(folder),
+                        "every": checkpoint_every,
+                        "on_refused": "restart",
+                    }
+                }
+                if tensorboard is not None:
+                    name = f"{r.algorithm}-{r.variant}-seed{r.seed}-{r.run_id}"
+                    out["tensorboard"] = str(Path(tensorboard) / r.experiment / name)
+                return out
+
+            with _sigterm_interrupts():
+                ordered = longest_first(todo, _timings(console))
+                _dispatch(ordered, store, pool, console, report, extras)
     _say_summary(console, report)
     return report
+
+
+@contextmanager
+def _sigterm_interrupts() -> Iterator[None]:
+    """SIGTERM (``kill``, a scheduler's stop) ends the sweep as Ctrl-C does: the running runs
+    are asked to checkpoint before their processes end."""
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: leave signals as they are
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _say_resumed(console: Console, store: ExperimentStore, todo: list[PlannedRun]) -> None:
+    """Which runs resume from a checkpoint, and from which episode."""
+    resumed = []
+    for r in todo:
+        try:
+            meta = read_manifest(store.running_dir(r.run_id))
+        except CheckpointError:
+            meta = None  # said by the run, which starts again
+        if meta is not None and isinstance(meta.get("episodes"), int):
+            resumed.append((r, meta["episodes"]))
+    if resumed:
+        r, at = resumed[0]
+        console.print(
+            f"resuming {len(resumed)} run(s) from their checkpoints, e.g. {escape(_label(r))} "
+            f"at episode {at:,} of {r.config.episodes:,}"
+        )
 
 
 def _timings(console: Console) -> dict | None:
@@ -153,53 +227,66 @@ def _dispatch(
     pool: LocalPool | RayPool,
     console: Console,
     report: SweepReport,
+    extras: Any = None,
 ) -> None:
-    columns = [
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[info]}"),
-        TimeElapsedColumn(),
-        TextColumn("ETA"),
-        TimeRemainingColumn(),
-    ]
-    with Progress(*columns, console=console) as bar:
-        overall = bar.add_task("runs", total=len(todo), info="")
-        tasks: dict[str, TaskID] = {}
-        counts = {"running": 0, "failed": 0}
+    bars = is_terminal(console)
+    display = ProgressBars(console) if bars else nullcontext()
+    lines = ProgressLines(console)
+    counts = {"running": 0, "failed": 0, "done": 0}
+    began = time.monotonic()
 
-        def refresh() -> None:
-            bar.update(overall, info=f"{counts['running']} running · {counts['failed']} failed")
+    def refresh() -> None:
+        if isinstance(display, ProgressBars):
+            display.set_info("runs", f"{counts['running']} running · {counts['failed']} failed")
 
-        def on_start(r: PlannedRun) -> None:
-            counts["running"] += 1
-            tasks[r.run_id] = bar.add_task(f"  {_label(r)}", total=r.config.episodes, info="")
-            refresh()
+    def on_start(r: PlannedRun) -> None:
+        counts["running"] += 1
+        if isinstance(display, ProgressBars):
+            display.add(r.run_id, f"  {escape(_label(r))}", r.config.episodes)
+        else:
+            console.print(f"started {escape(_label(r))}", soft_wrap=True)
+        refresh()
 
-        def on_progress(r: PlannedRun, done: int, total: int, ret: float) -> None:
-            if r.run_id in tasks:
-                bar.update(tasks[r.run_id], completed=done, info=f"return {ret:8.1f}")
+    def on_progress(r: PlannedRun, done: int, total: int, ret: float, ev: float) -> None:
+        if isinstance(display, ProgressBars):
+            display.update(r.run_id, done, ret, ev)
+        else:
+            lines.update(_label(r), done, total, ret, ev)
 
-        def on_done(o: Outcome) -> None:
-            counts["running"] -= 1
-            if o.ok:
-                store.write_run(o.run, o.result, o.started)  # type: ignore[arg-type]
-                report.completed.append(o.run)
+    def on_done(o: Outcome) -> None:
+        counts["running"] -= 1
+        counts["done"] += 1
+        if o.ok:
+            store.write_run(o.run, o.result, o.started)  # type: ignore[arg-type]
+            clear_run_folder(store.running_dir(o.run.run_id))
+            report.completed.append(o.run)
+            if not isinstance(display, ProgressBars):
+                elapsed = time.monotonic() - began
+                eta = elapsed / counts["done"] * (len(todo) - counts["done"])
+                console.print(
+                    f"stored {escape(_label(o.run))} ({counts['done']} of {len(todo)} run(s) "
+                    f"done; sweep ETA {format_eta(eta)})",
+                    soft_wrap=True,
+                )
+        else:
+            report.failed.append((o.run, o.error or ""))
+            counts["failed"] += 1
+            line = f"[red]failed[/]: {escape(_label(o.run))}: {escape(_last_line(o.error))}"
+            if store.status(o.run.run_id) == "complete":  # a forced rerun: keep the result
+                report.kept.append(o.run)
+                line += "; the complete result stored before is kept"
             else:
-                report.failed.append((o.run, o.error or ""))
-                counts["failed"] += 1
-                line = f"[red]failed[/]: {escape(_label(o.run))}: {escape(_last_line(o.error))}"
-                if store.status(o.run.run_id) == "complete":  # a forced rerun: keep the result
-                    report.kept.append(o.run)
-                    line += "; the complete result stored before is kept"
-                else:
-                    store.write_failure(o.run, o.error or "unknown error", o.started)
-                console.print(line)
-            bar.remove_task(tasks.pop(o.run.run_id))
-            bar.advance(overall)
-            refresh()
+                store.write_failure(o.run, o.error or "unknown error", o.started)
+            console.print(line)
+        if isinstance(display, ProgressBars):
+            display.remove(o.run.run_id)
+            display.advance("runs")
+        refresh()
 
-        pool.execute(todo, on_start, on_progress, on_done)
+    with display:
+        if isinstance(display, ProgressBars):
+            display.add("runs", "runs", len(todo))
+        pool.execute(todo, on_start, on_progress, on_done, extras)
 
 
 def _last_line(text: str | None) -> str:

@@ -34,7 +34,14 @@ from ugvbench.report.stats import (
     probability_of_improvement,
     probability_of_improvement_across_tasks,
 )
-from ugvbench.report.style import PALETTE, method_colour, method_label, new_figure, style_context
+from ugvbench.report.style import (
+    PALETTE,
+    method_colour,
+    method_label,
+    new_figure,
+    style_context,
+    ugv_colour,
+)
 
 __all__ = ["FIGURES", "Drawing", "FigureEntry", "MissingData"]
 
@@ -313,10 +320,21 @@ def fig08_paths(results: Results) -> Drawing:
                 PALETTE["target"],
                 4,
             )
-            for path in _paths(e, "ugv"):
-                ax.plot(path[:, 0], path[:, 1], color=PALETTE["ugv"], lw=1.2, zorder=5)
-                ax.plot(*path[0], "o", ms=4, mfc="white", mec=PALETTE["ugv"], zorder=6)
-                draw_circles(ax, path[-1:], cfg.ugv_radius, PALETTE["ugv"], 6)
+            for i, path in enumerate(_paths(e, "ugv")):
+                colour = ugv_colour(i)
+                ax.plot(path[:, 0], path[:, 1], color=colour, lw=1.3, zorder=5)
+                ax.plot(*path[0], "o", ms=5, mfc="white", mec=colour, mew=1.4, zorder=6)
+                draw_circles(ax, path[-1:], cfg.ugv_radius, colour, 6)
+                ax.annotate(
+                    str(i + 1),
+                    path[-1],
+                    xytext=(4, 4),
+                    textcoords="offset points",
+                    color=colour,
+                    fontsize=7,
+                    fontweight="bold",
+                    zorder=7,
+                )
             for path in bs:
                 ax.plot(
                     path[:, 0], path[:, 1], color=PALETTE["mobile_bs"], lw=1.2, ls=":", zorder=5
@@ -328,14 +346,20 @@ def fig08_paths(results: Results) -> Drawing:
             ax.set_title(f"({panel_label(k)}) evaluation episode {episodes[k]}: return {ret:.1f}")
         assert image is not None
         fig.colorbar(image, ax=axes, location="right", shrink=0.8, label="mean SIR (dB)")
+        ugvs = int(tr[tr.entity == "ugv"]["index"].nunique())
         handles = [
-            Line2D([], [], color=PALETTE["ugv"], lw=1.2, label="UGV path (o start)"),
+            *(
+                Line2D([], [], color=ugv_colour(i), lw=1.3, label=f"UGV {i + 1}")
+                for i in range(ugvs)
+            ),
+            Line2D([], [], ls="none", marker="o", ms=5, mfc="white", mec="0.3", label="start"),
+            legend_marker("0.3", size=6.0, label="end"),
             Line2D([], [], color=PALETTE["mobile_bs"], lw=1.2, ls=":", label="mobile BS path"),
             legend_marker(PALETTE["obstacle"], size=8.0, label="obstacle"),
             legend_marker(PALETTE["target"], label="target"),
             legend_marker(PALETTE["site"], marker="*", size=9.0, label="fixed site"),
         ]
-        fig.legend(handles=handles, loc="outside lower center", ncols=len(handles))
+        fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 5))
     caption = (
         f"Fig. 8 analogue: paths of the final GA-MADDPG policy (seed {seed}, run {run}), "
         "deterministic evaluation episodes on the evaluation seeds shared by every run, "

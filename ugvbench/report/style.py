@@ -23,12 +23,15 @@ from matplotlib.backend_bases import FigureCanvasBase
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ugvbench.env.render import UGV_COLOURS
+
 __all__ = [
     "METHODS",
     "PALETTE",
     "PNG_DPI",
     "SERIES",
     "STYLE",
+    "UGV_COLOURS",
     "apply_style",
     "check_formats",
     "method_colour",
@@ -36,6 +39,7 @@ __all__ = [
     "new_figure",
     "save_figure",
     "style_context",
+    "ugv_colour",
 ]
 
 #: Resolution of raster outputs (PNG, JPEG, TIFF, WebP) in dots per inch.
@@ -51,6 +55,14 @@ PALETTE: dict[str, str] = {
     "boundary": "#444444",  # arena edge
     "edge": "white",  # outline of markers drawn over colour maps
 }
+
+
+def ugv_colour(i: int) -> str:
+    """UGV ``i``'s colour, as the environment's frames draw it (:data:`UGV_COLOURS`: dark,
+    saturated hues that stand out on the SIR map and from the BS's brown; the cycle repeats
+    beyond six)."""
+    return UGV_COLOURS[i % len(UGV_COLOURS)]
+
 
 #: Colour cycle for curves (methods, seeds): colour-blind-safe (Okabe-Ito).
 SERIES: tuple[str, ...] = (

@@ -21,6 +21,7 @@ episodes take what a 1e6-transition :class:`ReplayBuffer` takes, plus the mask.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -57,6 +58,9 @@ class EpisodeBatch:
 class EpisodeReplayBuffer:
     """Ring buffer of whole episodes (``capacity`` episodes of ``episode_length`` steps)."""
 
+    #: the arrays a checkpoint keeps only the episodes in use of
+    filled_arrays: ClassVar[tuple[str, ...]] = ("obs", "next_obs", "act", "rew", "done", "mask")
+
     def __init__(
         self, capacity: int, episode_length: int, obs_dim: int, n_agents: int, act_dim: int
     ) -> None:
@@ -81,6 +85,10 @@ class EpisodeReplayBuffer:
     def __len__(self) -> int:
         """Valid transitions stored (the cadence's ``learning_starts`` counts these)."""
         return self.transitions
+
+    def filled_rows(self) -> int:
+        """Episodes of the arrays in use (all of them once the ring has wrapped)."""
+        return self.episodes
 
     # --- storing -------------------------------------------------------------------------------
     def add(

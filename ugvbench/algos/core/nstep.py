@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -37,6 +38,8 @@ class NStepBatch(Batch):
 
 class NStepReplayBuffer(ReplayBuffer):
     """A :class:`ReplayBuffer` of n-step transitions; ``add`` takes one step of B environments."""
+
+    filled_arrays: ClassVar[tuple[str, ...]] = (*ReplayBuffer.filled_arrays, "discount")
 
     def __init__(
         self,

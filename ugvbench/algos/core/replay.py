@@ -11,6 +11,7 @@ capacity costs memory only as the buffer fills.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -47,6 +48,9 @@ class Batch:
 class ReplayBuffer:
     """Ring buffer of joint transitions."""
 
+    #: the arrays a checkpoint keeps only the rows in use of (:mod:`ugvbench.algos.core.state`)
+    filled_arrays: ClassVar[tuple[str, ...]] = ("obs", "next_obs", "act", "rew", "done")
+
     def __init__(self, capacity: int, obs_dim: int, n_agents: int, act_dim: int) -> None:
         if capacity < 1:
             raise ValueError(f"buffer_size: must be at least 1, got {capacity}")
@@ -61,6 +65,10 @@ class ReplayBuffer:
         self._next = 0
 
     def __len__(self) -> int:
+        return self.size
+
+    def filled_rows(self) -> int:
+        """Rows of the arrays in use (all of them once the ring has wrapped)."""
         return self.size
 
     def add(
