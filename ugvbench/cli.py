@@ -1094,6 +1094,32 @@ def _bundle_status(root: Path) -> None:
     console.print(table)
 
 
+def _running_notes(store: Any) -> list[str]:
+    """The runs training in a store's folder now, or interrupted there: their checkpoints."""
+    from ugvbench.experiment.checkpoint import CheckpointError, read_manifest
+
+    folder = store.dir / "running"
+    if not folder.is_dir() or folder.is_symlink():
+        return []
+    notes = []
+    for run_dir in sorted(p for p in folder.iterdir() if p.is_dir()):
+        try:
+            meta = read_manifest(run_dir)
+        except CheckpointError as err:
+            notes.append(f"{store.experiment}: running or interrupted, {err}")
+            continue
+        if meta is None:
+            notes.append(f"{store.experiment}: {run_dir.name} is training (no checkpoint yet)")
+            continue
+        c = meta["config"]
+        notes.append(
+            f"{store.experiment}: {c.get('algorithm')} seed {c.get('seed')} ({run_dir.name}) is "
+            f"training or was interrupted: checkpoint at episode {meta['episodes']:,} of "
+            f"{c.get('episodes', 0):,}; `ugvbench run` resumes it there"
+        )
+    return notes
+
+
 @app.command()
 def status(results: ResultsOpt = Path("results"), verify: VerifyOpt = True) -> None:
     """What the results store holds: runs per experiment and method, and their states (each
@@ -1135,6 +1161,7 @@ def status(results: ResultsOpt = Path("results"), verify: VerifyOpt = True) -> N
             notes.append(f"skipped {exp_dir}: {err}")
             continue
         notes += [f"skipped {p}: {why}" for p, why in store.skipped.items()]
+        notes += _running_notes(store)
         by_algo: dict[str, list[dict[str, Any]]] = {}
         for m in manifests:
             by_algo.setdefault(str(m["algorithm"]), []).append(m)

@@ -1,5 +1,6 @@
 """Sweeps: the store's layout, resume, failures, the lock, and a kill in the middle."""
 
+import contextlib
 import json
 import os
 import signal
@@ -320,3 +321,31 @@ def test_an_unreadable_calibration_leaves_the_plans_order_and_says_so(
     assert order == [r.algorithm for r in runs]
     out = " ".join(capsys.readouterr().out.split())
     assert "runs in the plan's order" in out and "unreadable timings" in out
+
+
+def test_status_names_the_runs_training_or_interrupted_in_a_store(tiny_spec, tmp_path):
+    from typer.testing import CliRunner
+
+    from ugvbench.cli import app
+    from ugvbench.experiment.checkpoint import Checkpointing
+    from ugvbench.experiment.runner import run
+
+    runs = plan_runs(load_spec(str(tiny_spec)), "smoke", algorithms=["maddpg"], seeds=2)
+    run_sweep(runs[:1], tmp_path, workers=1)
+
+    class Stop(Exception):
+        pass
+
+    def stop(done, total, ret, ev):
+        if done == 16:
+            raise Stop
+
+    folder = ExperimentStore(tmp_path, "tiny").running_dir(runs[1].run_id)
+    with contextlib.suppress(Stop):
+        run(runs[1].config, progress=stop, checkpoint=Checkpointing(folder, every=8))
+    res = CliRunner().invoke(app, ["status", "--results", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert (
+        f"tiny: maddpg seed 1 ({runs[1].run_id}) is training or was interrupted: checkpoint "
+        "at episode 8 of 16; `ugvbench run` resumes it there"
+    ) in " ".join(res.output.split())

@@ -7,25 +7,9 @@ import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from ugvbench.experiment.checkpoint import Checkpointing
-from ugvbench.experiment.runner import RunConfig, run
+from ugvbench.experiment.runner import run
 
-SMALL = {"batch_size": 16, "learning_starts": 100, "update_every": 5}
-
-
-def _cfg(algorithm: str = "maddpg") -> RunConfig:
-    over = (
-        {**SMALL, "batch_size": 64, "update_population_rate": 4}
-        if algorithm == "ga-maddpg"
-        else SMALL
-    )
-    return RunConfig(
-        algorithm=algorithm,
-        episodes=24,
-        num_envs=4,
-        eval_every=8,
-        eval_episodes=2,
-        algo_overrides=over,
-    )
+from .test_checkpoint import _cfg  # the same small runs
 
 
 def _scalars(folder: Path) -> dict[str, list[tuple[int, float]]]:
@@ -58,7 +42,7 @@ def test_a_resumed_run_logs_each_episode_once(tmp_path):
 
     board, saving = tmp_path / "tb", Checkpointing(tmp_path / "run", every=12)
     with pytest.raises(Stop):
-        run(_cfg(), progress=stop, checkpoint=saving, tensorboard=board)
-    run(_cfg(), checkpoint=Checkpointing(tmp_path / "run", every=12), tensorboard=board)
+        run(_cfg("maddpg"), progress=stop, checkpoint=saving, tensorboard=board)
+    run(_cfg("maddpg"), checkpoint=Checkpointing(tmp_path / "run", every=12), tensorboard=board)
     steps = [s for s, _ in _scalars(board)["train/return"]]
     assert steps == [4, 8, 12, 16, 20, 24]
