@@ -8,6 +8,7 @@ import sys
 import time
 
 import pandas as pd
+import pytest
 import torch
 from typer.testing import CliRunner
 
@@ -34,6 +35,7 @@ def test_the_cli_default_cadence_is_the_checkpoint_modules():
     assert DEFAULT_CHECKPOINT_EVERY == CHECKPOINT_EVERY
 
 
+@pytest.mark.slow
 def test_ctrl_c_checkpoints_and_resume_finishes_the_same_run(tmp_path):
     whole, stopped = tmp_path / "whole", tmp_path / "stopped"
     res = CliRunner().invoke(app, [*TRAIN, "--episodes", "400", "--out", str(whole)])

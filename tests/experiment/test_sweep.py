@@ -144,6 +144,7 @@ update_every = 5
 """
 
 
+@pytest.mark.slow
 def test_a_sweep_stopped_mid_run_resumes_it_from_its_checkpoint(tmp_path):
     """SIGTERM to a sweep's driver: its running run checkpoints at its next batch end; the
     next sweep resumes the run there (and says so), and the stored run is the run
