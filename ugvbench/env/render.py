@@ -103,7 +103,24 @@ class FrameDrawer:
                 zorder=6,
                 path_effects=[patheffects.withStroke(linewidth=2.5, foreground="white")],
             )
-        circles(bs, c.bs_radius, _BS, 5)
+        for x, y in bs:  # the mobile BS: a square, labelled, apart from the round targets
+            side = 2 * c.bs_radius
+            ax.add_patch(
+                Rectangle(
+                    (x - side / 2, y - side / 2), side, side, fc=_BS, ec="white", lw=0.9, zorder=5
+                )
+            )
+            ax.annotate(
+                "BS",
+                (x, y),
+                xytext=(5, -11),
+                textcoords="offset points",
+                color=_BS,
+                fontsize=8,
+                fontweight="bold",
+                zorder=6,
+                path_effects=[patheffects.withStroke(linewidth=2.5, foreground="white")],
+            )
         lim = half + margin
         ax.set_xlim(-lim, lim)
         ax.set_ylim(-lim, lim)

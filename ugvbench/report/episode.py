@@ -97,7 +97,8 @@ def write_episode(episode: Episode, out: Path, fps: float = 6.0) -> Path:
         from PIL import Image
 
         images = [
-            Image.fromarray(f).quantize(colors=128, method=Image.Quantize.MEDIANCUT) for f in frames
+            Image.fromarray(f).quantize(colors=255, method=Image.Quantize.FASTOCTREE)
+            for f in frames
         ]
         buf = io.BytesIO()
         images[0].save(
