@@ -52,13 +52,13 @@ def _killed_child(algorithm: str, folder: str, kill_at: int, in_write: bool) -> 
     if in_write:
         real, calls = torch.save, {"n": 0}
 
-        def save(obj, path):
+        def save(obj, f):
             calls["n"] += 1
             if calls["n"] == 2:
-                with open(path, "wb") as f:  # half a file under its temporary name
-                    f.write(b"PK\x03\x04" + b"\0" * 100)
+                f.write(b"PK\x03\x04" + b"\0" * 100)  # half a file under its temporary name
+                f.flush()
                 os.kill(os.getpid(), signal.SIGKILL)
-            real(obj, path)
+            real(obj, f)
 
         ck.torch.save = save  # the checkpoint module's torch only matters: this is a child
 
