@@ -245,6 +245,7 @@ def train(
     run.json to OUT. While it trains, OUT/live holds its tables so far and OUT its
     checkpoints; Ctrl-C checkpoints and stops, and --resume OUT continues."""
     from ugvbench.env import ConfigError
+    from ugvbench.experiment.checkpoint import MANIFEST as CHECKPOINT_RECORD
     from ugvbench.experiment.checkpoint import (
         CheckpointError,
         Checkpointing,
@@ -311,12 +312,12 @@ def train(
             eval_every=eval_every,
             eval_episodes=eval_episodes,
         )
-        held = [n for n in ("run.json", "checkpoint.json") if (out / n).exists()]
+        held = [n for n in ("run.json", CHECKPOINT_RECORD) if (out / n).exists()]
         if held and not force:
             what = "a finished run" if "run.json" in held else "an interrupted run"
             _fail(
                 f"--out {out}: holds {what} ({held[0]}); --force replaces it"
-                + (f", --resume {out} continues it" if "checkpoint.json" in held else "")
+                + (f", --resume {out} continues it" if CHECKPOINT_RECORD in held else "")
                 + " (nothing was changed)"
             )
         problem = budget_problem(cfg)
@@ -329,8 +330,7 @@ def train(
         check_writable(out)  # before training, not after
         if tensorboard is not None:
             check_writable(tensorboard)
-        if force:
-            clear_run_folder(out)
+        if force:  # the run's checkpoints and live tables go when it starts from episode 0
             for name in RUN_FILES:
                 (out / name).unlink(missing_ok=True)
         saving = Checkpointing(out, every=checkpoint_every, resume=resume is not None)
@@ -345,7 +345,7 @@ def train(
         )
         raise typer.Exit(130) from None
     except KeyboardInterrupt:
-        kept = read_manifest(out) if (out / "checkpoint.json").exists() else None
+        kept = read_manifest(out)
         console.print(
             "[yellow]stopped at once[/] (a second Ctrl-C): "
             + (
@@ -1098,22 +1098,19 @@ def _running_notes(store: Any) -> list[str]:
     """The runs training in a store's folder now, or interrupted there: their checkpoints."""
     from ugvbench.experiment.checkpoint import CheckpointError, read_manifest
 
-    folder = store.dir / "running"
-    if not folder.is_dir() or folder.is_symlink():
-        return []
     notes = []
-    for run_dir in sorted(p for p in folder.iterdir() if p.is_dir()):
+    for run_id in store.running_ids():
         try:
-            meta = read_manifest(run_dir)
+            meta = read_manifest(store.running_dir(run_id))
         except CheckpointError as err:
             notes.append(f"{store.experiment}: running or interrupted, {err}")
             continue
         if meta is None:
-            notes.append(f"{store.experiment}: {run_dir.name} is training (no checkpoint yet)")
+            notes.append(f"{store.experiment}: {run_id} is training (no checkpoint yet)")
             continue
         c = meta["config"]
         notes.append(
-            f"{store.experiment}: {c.get('algorithm')} seed {c.get('seed')} ({run_dir.name}) is "
+            f"{store.experiment}: {c.get('algorithm')} seed {c.get('seed')} ({run_id}) is "
             f"training or was interrupted: checkpoint at episode {meta['episodes']:,} of "
             f"{c.get('episodes', 0):,}; `ugvbench run` resumes it there"
         )
@@ -1506,6 +1503,8 @@ def bench_checkpoint(
 ) -> None:
     """What checkpoints cost a paper-scale run of each method: their seconds against the run's
     training batches timed side by side, and their bytes against the replay and networks."""
+    from dataclasses import asdict
+
     from ugvbench.algos.registry import get
     from ugvbench.bench.checkpoint_bench import run_checkpoint_bench
 
@@ -1517,22 +1516,8 @@ def bench_checkpoint(
             _fail(f"--algorithm: {err}")
     results = run_checkpoint_bench(names, every=every)
     if as_json:
-        typer.echo(
-            json.dumps(
-                {
-                    r.algorithm: {
-                        "every": r.every,
-                        "batch_s": r.batch_s,
-                        "run_s": r.run_s,
-                        "checkpoint_s": r.checkpoint_s,
-                        "overhead": r.overhead,
-                        "sizes": r.sizes,
-                        "bound": r.bound,
-                    }
-                    for r in results
-                }
-            )
-        )
+        rows = {r.algorithm: {**asdict(r), "overhead": r.overhead} for r in results}
+        typer.echo(json.dumps(rows))
         return
     table = Table(title=f"checkpoints of a paper-scale run (60,000 episodes), every {every:,}")
     heads = ("method", "batch s", "run s", "checkpoints", "their s", "overhead", "largest MB")

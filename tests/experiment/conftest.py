@@ -1,9 +1,14 @@
-"""A tiny experiment for sweep tests: two methods x two seeds, seconds per run."""
+"""A tiny experiment for sweep tests (two methods x two seeds, seconds per run), and small run
+configs for the tests of one run."""
 
+import dataclasses
 from pathlib import Path
 
 import pandas as pd
 import pytest
+
+from ugvbench.algos.registry import make_config
+from ugvbench.experiment.runner import RunConfig
 
 SPEC = """
 name = "tiny"
@@ -57,3 +62,16 @@ def stored_tables(results: Path, experiment: str = "tiny") -> dict[str, pd.DataF
         order += ("entity", "index", "step")
         out[t] = df.sort_values([c for c in order if c in df]).reset_index(drop=True)
     return out
+
+
+def small_config(algorithm: str, overrides: dict, **settings) -> RunConfig:
+    """A run of ``algorithm`` at a test's budget: ``overrides`` where the method has those
+    fields, with the minibatches its family needs (GA-MADDPG's within its genes' bounds, the
+    recurrent methods' in whole episodes)."""
+    fields = {f.name for f in dataclasses.fields(make_config(algorithm))}
+    over = {k: v for k, v in overrides.items() if k in fields}
+    if algorithm == "ga-maddpg":
+        over["batch_size"] = 64
+    if algorithm in ("r-maddpg", "rmatd3"):
+        over["batch_size"] = 4
+    return RunConfig(algorithm=algorithm, algo_overrides=over, **settings)

@@ -13,10 +13,12 @@ import pandas as pd
 import pytest
 import torch
 
-from ugvbench.algos.registry import ALGORITHMS, make_config
+from ugvbench.algos.registry import ALGORITHMS
 from ugvbench.experiment import checkpoint as ck
 from ugvbench.experiment.checkpoint import CheckpointError, Checkpointing, read_manifest
 from ugvbench.experiment.runner import WALL_COLUMNS, RunConfig, RunResult, run
+
+from .conftest import small_config
 
 #: 24 episodes of 4 environments; off-policy learning starts after 12 (300 transitions)
 SMALL = {"batch_size": 16, "learning_starts": 300, "update_every": 10, "update_population_rate": 4}
@@ -25,20 +27,7 @@ EVERY = 4
 
 
 def _cfg(algorithm: str) -> RunConfig:
-    fields = {f.name for f in dataclasses.fields(make_config(algorithm))}
-    over = {k: v for k, v in SMALL.items() if k in fields}
-    if algorithm == "ga-maddpg":
-        over["batch_size"] = 64  # within its genes' bounds
-    if algorithm in ("r-maddpg", "rmatd3"):
-        over["batch_size"] = 4  # whole episodes
-    return RunConfig(
-        algorithm=algorithm,
-        episodes=24,
-        num_envs=4,
-        eval_every=8,
-        eval_episodes=2,
-        algo_overrides=over,
-    )
+    return small_config(algorithm, SMALL, episodes=24, num_envs=4, eval_every=8, eval_episodes=2)
 
 
 @cache

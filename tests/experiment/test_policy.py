@@ -9,26 +9,17 @@ import ugvbench
 from ugvbench.cli import app
 from ugvbench.experiment.policy import PolicyError
 from ugvbench.experiment.run_files import write_run_dir
-from ugvbench.experiment.runner import RunConfig, run
+from ugvbench.experiment.runner import run
 from ugvbench.experiment.spec import load_spec, plan_runs
 from ugvbench.experiment.sweep import run_sweep
+
+from .conftest import small_config
 
 SMALL = {"batch_size": 16, "learning_starts": 100, "update_every": 5}
 
 
-def _trained(tmp_path, algorithm: str, **kw):
-    over = {} if algorithm in ("rmappo", "navigator-bs") else SMALL
-    if algorithm == "r-maddpg":
-        over = {**SMALL, "batch_size": 4}
-    cfg = RunConfig(
-        algorithm=algorithm,
-        episodes=16,
-        num_envs=4,
-        eval_every=8,
-        eval_episodes=3,
-        algo_overrides=over,
-        **kw,
-    )
+def _trained(tmp_path, algorithm: str):
+    cfg = small_config(algorithm, SMALL, episodes=16, num_envs=4, eval_every=8, eval_episodes=3)
     folder = tmp_path / algorithm
     write_run_dir(run(cfg), folder)
     return folder

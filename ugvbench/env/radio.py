@@ -25,7 +25,7 @@ import numpy as np
 
 from ugvbench.env.config import CommNavConfig
 
-__all__ = ["RadioModel", "sir_db"]
+__all__ = ["RadioModel", "grid_axis", "grid_points", "sir_db"]
 
 
 class RadioModel:
@@ -239,3 +239,18 @@ def sir_db(
             )
         fade = rng.exponential(1.0, size=(pts.shape[0], model.config.n_cells))
     return model.sir_at(pts, bs, fade)
+
+
+def grid_axis(n: int, half: float = 1.0) -> np.ndarray:
+    """Centres of ``n`` equal cells covering ``[-half, half]`` (km), ascending, shaped (n,)."""
+    if int(n) < 2:
+        raise ValueError(f"n: a grid needs at least 2 points per side, got {n}")
+    n = int(n)
+    return -half + (np.arange(n) + 0.5) * (2.0 * half / n)
+
+
+def grid_points(n: int, half: float) -> np.ndarray:
+    """The (n * n, 2) points of the grid, row-major in y: point ``i * n + j`` is (x[j], y[i])."""
+    ax = grid_axis(n, half)
+    gx, gy = np.meshgrid(ax, ax)
+    return np.stack([gx.ravel(), gy.ravel()], axis=-1)

@@ -11,17 +11,53 @@ is used directly (no pyplot, no display).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from ugvbench.env.config import CommNavConfig
-from ugvbench.env.radio import RadioModel
+from ugvbench.env.radio import RadioModel, grid_points
 
-__all__ = ["UGV_COLOURS", "FrameDrawer", "close_window", "has_display", "show_frame"]
+__all__ = [
+    "ENTITY_COLOURS",
+    "UGV_COLOURS",
+    "FrameDrawer",
+    "close_window",
+    "has_display",
+    "show_frame",
+    "sir_image_style",
+]
 
-#: One colour per UGV (the report's Fig. 8 uses the same cycle).
-UGV_COLOURS: tuple[str, ...] = ("#1f5fbf", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000")
-_BS, _TARGET, _OBSTACLE, _SITE = "#8c510a", "#d7191c", "#111111", "#0b2e6f"
+#: One colour per kind of entity; the report's figures draw them alike (``style.PALETTE``).
+ENTITY_COLOURS: dict[str, str] = {
+    "ugv": "#1f5fbf",  # blue circles
+    "mobile_bs": "#8c510a",  # brown
+    "obstacle": "#111111",  # black circles
+    "target": "#d7191c",  # red circles
+    "site": "#0b2e6f",  # dark blue five-pointed stars
+}
+#: One colour per UGV where vehicles are told apart (the frames here, the report's Fig. 8):
+#: dark, saturated hues that stand out on the SIR map and from the BS's brown.
+UGV_COLOURS: tuple[str, ...] = (
+    ENTITY_COLOURS["ugv"],
+    "#009E73",
+    "#CC79A7",
+    "#E69F00",
+    "#56B4E9",
+    "#000000",
+)
+
+
+def sir_image_style(config: CommNavConfig) -> dict[str, Any]:
+    """``imshow`` arguments of a mean-SIR map behind vehicles (the frames here, Fig. 8): the
+    clip range of eq. 5 on a red-blue scale, faded so that the vehicles stand out."""
+    return {
+        "cmap": "RdBu_r",
+        "vmin": config.sir_clip_low_db,
+        "vmax": config.sir_clip_high_db,
+        "alpha": 0.55,
+        "interpolation": "bilinear",
+    }
 
 
 class FrameDrawer:
@@ -32,10 +68,7 @@ class FrameDrawer:
         self.config = config
         self.size, self.grid = int(size), int(grid)
         self.model = RadioModel(config)
-        half = config.arena_half
-        axis = (np.arange(self.grid) + 0.5) / self.grid * 2 * half - half
-        xx, yy = np.meshgrid(axis, axis)
-        self._points = np.stack([xx.ravel(), yy.ravel()], axis=-1)
+        self._points = grid_points(self.grid, config.arena_half)
 
     def sir_map(self, bs: np.ndarray) -> np.ndarray:
         """Mean SIR (dB) on the lattice with the mobile BSs at ``bs`` (W, 2)."""
@@ -68,34 +101,25 @@ class FrameDrawer:
         ax = fig.add_axes((0.0, 0.0, 1.0, 0.93))
         bs = np.asarray(bs).reshape(-1, 2)
         ax.imshow(
-            self.sir_map(bs if len(bs) else np.zeros((0, 2))),
+            self.sir_map(bs),
             extent=(-half, half, -half, half),
             origin="lower",
-            cmap="RdBu_r",
-            vmin=c.sir_clip_low_db,
-            vmax=c.sir_clip_high_db,
-            alpha=0.55,
-            interpolation="bilinear",
+            **sir_image_style(c),
         )
         ax.add_patch(Rectangle((-half, -half), 2 * half, 2 * half, fill=False, lw=0.8))
         sites = self.model.fixed_sites
-        ax.plot(sites[:, 0], sites[:, 1], "*", ms=9, mfc=_SITE, mec="white", mew=0.6)
+        colours = ENTITY_COLOURS
+        ax.plot(sites[:, 0], sites[:, 1], "*", ms=9, mfc=colours["site"], mec="white", mew=0.6)
 
         def circles(xy: np.ndarray, r: float, colour: str, z: float) -> None:
             for x, y in np.asarray(xy).reshape(-1, 2):
                 ax.add_patch(Circle((x, y), r, fc=colour, ec="white", lw=0.7, zorder=z))
 
-        circles(obstacles, c.obstacle_radius, _OBSTACLE, 3)
-        circles(targets, c.target_radius, _TARGET, 3)
-        for i, (x, y) in enumerate(np.asarray(ugvs).reshape(-1, 2)):
-            colour = UGV_COLOURS[i % len(UGV_COLOURS)]
-            if i < len(trails) and len(trails[i]) > 1:
-                ax.plot(trails[i][:, 0], trails[i][:, 1], color=colour, lw=1.4, zorder=4)
-            circles(np.array([x, y]), c.ugv_radius, colour, 5)
+        def label(text: str, xy: tuple[float, float], colour: str, dy: float) -> None:
             ax.annotate(
-                f"{i + 1}: {float(sir_db[i]):.0f} dB",
-                (x, y),
-                xytext=(5, 5),
+                text,
+                xy,
+                xytext=(5, dy),
                 textcoords="offset points",
                 color=colour,
                 fontsize=8,
@@ -103,24 +127,20 @@ class FrameDrawer:
                 zorder=6,
                 path_effects=[patheffects.withStroke(linewidth=2.5, foreground="white")],
             )
+
+        circles(obstacles, c.obstacle_radius, colours["obstacle"], 3)
+        circles(targets, c.target_radius, colours["target"], 3)
+        for i, (x, y) in enumerate(np.asarray(ugvs).reshape(-1, 2)):
+            colour = UGV_COLOURS[i % len(UGV_COLOURS)]
+            if i < len(trails) and len(trails[i]) > 1:
+                ax.plot(trails[i][:, 0], trails[i][:, 1], color=colour, lw=1.4, zorder=4)
+            circles(np.array([x, y]), c.ugv_radius, colour, 5)
+            label(f"{i + 1}: {float(sir_db[i]):.0f} dB", (x, y), colour, 5)
+        side, brown = 2 * c.bs_radius, colours["mobile_bs"]
         for x, y in bs:  # the mobile BS: a square, labelled, apart from the round targets
-            side = 2 * c.bs_radius
-            ax.add_patch(
-                Rectangle(
-                    (x - side / 2, y - side / 2), side, side, fc=_BS, ec="white", lw=0.9, zorder=5
-                )
-            )
-            ax.annotate(
-                "BS",
-                (x, y),
-                xytext=(5, -11),
-                textcoords="offset points",
-                color=_BS,
-                fontsize=8,
-                fontweight="bold",
-                zorder=6,
-                path_effects=[patheffects.withStroke(linewidth=2.5, foreground="white")],
-            )
+            corner = (x - side / 2, y - side / 2)
+            ax.add_patch(Rectangle(corner, side, side, fc=brown, ec="white", lw=0.9, zorder=5))
+            label("BS", (x, y), brown, -11)
         lim = half + margin
         ax.set_xlim(-lim, lim)
         ax.set_ylim(-lim, lim)

@@ -135,8 +135,6 @@ class Checkpointing:
     #: a checkpoint that cannot be used (another config or version, a damaged file): "error"
     #: raises its :class:`CheckpointError`; "restart" starts from episode 0 (a sweep's runs)
     on_refused: str = "error"
-    #: why the folder's checkpoint was not used, after a restart
-    refused: str | None = None
 
     def __post_init__(self) -> None:
         self.folder = Path(self.folder)
@@ -178,10 +176,6 @@ class LiveTables:
             for p in sorted(folder.glob("part-*.parquet")) if folder.is_dir() else ():
                 if int(p.stem.removeprefix("part-")) >= parts[name]:
                     p.unlink()
-
-    def clear(self) -> None:
-        """Remove every part (a run that starts from episode 0)."""
-        self.resume(dict.fromkeys(LIVE_TABLES, 0), dict.fromkeys(LIVE_TABLES, 0))
 
 
 def pack_rows(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -344,7 +338,8 @@ def clear_run_folder(folder: Path) -> None:
     folder = Path(folder)
     if not folder.is_dir() or folder.is_symlink():
         return
-    for p in [*folder.glob("checkpoint-*.pt"), *folder.glob(".checkpoint*.tmp"), folder / MANIFEST]:
+    remove_leftovers(folder)
+    for p in [*folder.glob("checkpoint-*.pt"), folder / MANIFEST]:
         p.unlink(missing_ok=True)
     live = folder / "live"
     for name in LIVE_TABLES:

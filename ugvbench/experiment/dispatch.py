@@ -101,15 +101,10 @@ def run_portable(
     _inject_fault(fault, config["seed"])
     torch.set_num_threads(1)
     board = Path(tensorboard) if tensorboard else None
-    if checkpoint is None:
-        result = run(RunConfig(**config), progress=progress, tensorboard=board)
-    else:
-        saving = Checkpointing(**checkpoint)
-        main = threading.current_thread() is threading.main_thread()
-        with stop_on_signals(saving.stop) if main else nullcontext():
-            result = run(
-                RunConfig(**config), progress=progress, checkpoint=saving, tensorboard=board
-            )
+    saving = Checkpointing(**checkpoint) if checkpoint is not None else None
+    main = threading.current_thread() is threading.main_thread()  # where signals can be caught
+    with stop_on_signals(saving.stop) if saving is not None and main else nullcontext():
+        result = run(RunConfig(**config), progress=progress, checkpoint=saving, tensorboard=board)
     buf = io.BytesIO()
     torch.save(result.policy, buf)
     result.policy = {}

@@ -117,6 +117,7 @@ def load_policy(run: str | Path, results: Path | None = None) -> LoadedPolicy:
 
 
 def _from_store(run_id: str, results: Path) -> LoadedPolicy:
+    from ugvbench.experiment.spec import valid_name
     from ugvbench.experiment.store import ExperimentStore, is_bundle
 
     if is_bundle(results):
@@ -124,13 +125,16 @@ def _from_store(run_id: str, results: Path) -> LoadedPolicy:
             f"{results}: a results bundle, which keeps each run's weights by hash only; "
             "evaluate the run from the store it was exported from (--results STORE)"
         )
-    found = []
-    for folder in sorted(results.iterdir()) if results.is_dir() else ():
-        if (folder / "manifests" / f"{run_id}.json").is_file():
-            found.append(folder.name)
+    stores = [
+        ExperimentStore(results, folder.name)
+        for folder in (sorted(results.iterdir()) if results.is_dir() else ())
+        if folder.is_dir() and valid_name(folder.name)
+    ]
+    # the store builds the path: a run id that is not a slug is refused, never followed
+    found = [s for s in stores if s.path("manifests", run_id).is_file()]
     if not found:
         raise PolicyError(f"{run_id}: no run of that id in {results}")
-    store = ExperimentStore(results, found[0])
+    store = found[0]
     state = store.check(run_id)
     if state.status != "complete":
         raise PolicyError(f"{run_id} in {store.dir}: the run is {state.status}; {state.reason}")

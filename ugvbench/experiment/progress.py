@@ -66,14 +66,10 @@ class ProgressLines:
     def update(self, label: str, done: int, total: int, ret: float, evaluation: float) -> None:
         """Print a line for ``label`` if one is due (the first, every ``every_s``, the last)."""
         now = time.monotonic()
-        seen = self._seen.get(label)
-        if seen is None:
-            self._seen[label] = _Seen(now, done, now)
-        elif now - seen.last_line < self.every_s and done < total:
+        seen = self._seen.setdefault(label, _Seen(now, done, -math.inf))  # the first is due
+        if now - seen.last_line < self.every_s and done < total:
             return
-        else:
-            seen.last_line = now
-        seen = self._seen[label]
+        seen.last_line = now
         elapsed = now - seen.start
         rate = (done - seen.done_at_start) / elapsed if elapsed > 0 else float("nan")
         eta = (total - done) / rate if rate > 0 else float("nan")

@@ -385,10 +385,9 @@ def run(
     try:
         loop = _Loop(cfg, on_evaluate)
         done, round_ = 0, 0
-        live = _start(loop, cfg, checkpoint)
-        if live is not None and live.resumed is not None:
-            done, round_ = loop.load_state_dict(live.resumed)
-            live.resumed = None
+        live, resumed = _start(cfg, checkpoint)
+        if resumed is not None:
+            done, round_ = loop.load_state_dict(resumed)
         if tensorboard is not None:
             from ugvbench.experiment.tensorboard import TensorBoardLog
 
@@ -402,7 +401,8 @@ def run(
             passed += b
             if passed <= done:  # batches a resumed run has done
                 continue
-            seen = (len(loop.episode_rows), len(loop.update_rows), len(loop.eval_rows))
+            if board is not None:  # where this batch's rows begin
+                seen = (len(loop.episode_rows), len(loop.update_rows), len(loop.eval_rows))
             metrics = loop.train_batch(done, b)
             done += b
             if evaluate:
@@ -445,8 +445,7 @@ class _Live:
         self.cfg, self.checkpoint = cfg, checkpoint
         self.config = asdict(cfg)
         self.tables = LiveTables(checkpoint.folder)
-        self.resumed: dict[str, Any] | None = None
-        self.last = 0
+        self.last = 0  # episodes at the last checkpoint
 
     def after_batch(self, loop: _Loop, done: int, round_: int) -> None:
         """Flush the tables when due; checkpoint when due or asked to stop (never at the end)."""
@@ -463,10 +462,13 @@ class _Live:
             self.tables.flush(loop.tables)
 
 
-def _start(loop: _Loop, cfg: RunConfig, checkpoint: Checkpointing | None) -> _Live | None:
-    """The run's folder made ready: resumed from its checkpoint, or emptied."""
+def _start(
+    cfg: RunConfig, checkpoint: Checkpointing | None
+) -> tuple[_Live | None, dict[str, Any] | None]:
+    """The run's folder made ready, and the state to resume from: the folder's checkpoint, or
+    None (the folder emptied of what an earlier start left)."""
     if checkpoint is None:
-        return None
+        return None, None
     live = _Live(cfg, checkpoint)
     checkpoint.folder.mkdir(parents=True, exist_ok=True)
     remove_leftovers(checkpoint.folder)
@@ -474,18 +476,17 @@ def _start(loop: _Loop, cfg: RunConfig, checkpoint: Checkpointing | None) -> _Li
     if checkpoint.resume:
         try:
             found = read_checkpoint(checkpoint.folder, live.config)
-        except CheckpointError as err:
+        except CheckpointError:
             if checkpoint.on_refused == "error":
                 raise
-            checkpoint.refused = str(err)
-    if found is None:  # from episode 0: what an earlier start left goes
+    if found is None:
         clear_run_folder(checkpoint.folder)
         checkpoint.folder.mkdir(parents=True, exist_ok=True)
-        return live
+        return live, None
     state, meta = found
     live.tables.resume(meta["parts"], meta["rows"])
-    live.resumed, live.last = state, int(meta["episodes"])
-    return live
+    live.last = int(meta["episodes"])
+    return live, state
 
 
 def _update_columns(loop: _Loop) -> list[str] | None:

@@ -382,6 +382,13 @@ class ExperimentStore:
             raise StoreError(f"{folder}: not a folder of the store (a link or a file); move it")
         return folder / run_id
 
+    def running_ids(self) -> list[str]:
+        """The runs with a folder in ``running/`` (training now, or interrupted there)."""
+        folder = self.dir / "running"
+        if not folder.is_dir() or folder.is_symlink():
+            return []
+        return sorted(p.name for p in folder.iterdir() if p.is_dir() and RUN_ID.match(p.name))
+
     def _load_manifest(self, path: Path) -> tuple[dict[str, Any] | None, str]:
         """A manifest file's object, or None and why it is not one of this folder's."""
         try:

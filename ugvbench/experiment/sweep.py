@@ -169,15 +169,24 @@ def _sigterm_interrupts() -> Iterator[None]:
 
 
 def _say_resumed(console: Console, store: ExperimentStore, todo: list[PlannedRun]) -> None:
-    """Which runs resume from a checkpoint, and from which episode."""
-    resumed = []
+    """Which runs resume from a checkpoint, and from which episode; which start again because
+    their checkpoint's record cannot be read. (A record of another config, version or content
+    is found out by the run, which sets it aside and starts again: ``on_refused="restart"``.)"""
+    resumed, unreadable = [], []
     for r in todo:
         try:
             meta = read_manifest(store.running_dir(r.run_id))
-        except CheckpointError:
-            meta = None  # said by the run, which starts again
-        if meta is not None and isinstance(meta.get("episodes"), int):
+        except CheckpointError as err:
+            unreadable.append(str(err))
+            continue
+        if meta is not None:
             resumed.append((r, meta["episodes"]))
+    if unreadable:
+        console.print(
+            f"[yellow]{len(unreadable)} run(s) start again from episode 0[/], their checkpoint "
+            f"unusable, e.g. {escape(unreadable[0])}",
+            soft_wrap=True,
+        )
     if resumed:
         r, at = resumed[0]
         console.print(
@@ -229,27 +238,26 @@ def _dispatch(
     report: SweepReport,
     extras: Any = None,
 ) -> None:
-    bars = is_terminal(console)
-    display = ProgressBars(console) if bars else nullcontext()
+    bars = ProgressBars(console) if is_terminal(console) else None  # else lines, for a log
     lines = ProgressLines(console)
     counts = {"running": 0, "failed": 0, "done": 0}
     began = time.monotonic()
 
     def refresh() -> None:
-        if isinstance(display, ProgressBars):
-            display.set_info("runs", f"{counts['running']} running · {counts['failed']} failed")
+        if bars is not None:
+            bars.set_info("runs", f"{counts['running']} running · {counts['failed']} failed")
 
     def on_start(r: PlannedRun) -> None:
         counts["running"] += 1
-        if isinstance(display, ProgressBars):
-            display.add(r.run_id, f"  {escape(_label(r))}", r.config.episodes)
+        if bars is not None:
+            bars.add(r.run_id, f"  {escape(_label(r))}", r.config.episodes)
         else:
             console.print(f"started {escape(_label(r))}", soft_wrap=True)
         refresh()
 
     def on_progress(r: PlannedRun, done: int, total: int, ret: float, ev: float) -> None:
-        if isinstance(display, ProgressBars):
-            display.update(r.run_id, done, ret, ev)
+        if bars is not None:
+            bars.update(r.run_id, done, ret, ev)
         else:
             lines.update(_label(r), done, total, ret, ev)
 
@@ -260,7 +268,7 @@ def _dispatch(
             store.write_run(o.run, o.result, o.started)  # type: ignore[arg-type]
             clear_run_folder(store.running_dir(o.run.run_id))
             report.completed.append(o.run)
-            if not isinstance(display, ProgressBars):
+            if bars is None:
                 elapsed = time.monotonic() - began
                 eta = elapsed / counts["done"] * (len(todo) - counts["done"])
                 console.print(
@@ -278,14 +286,14 @@ def _dispatch(
             else:
                 store.write_failure(o.run, o.error or "unknown error", o.started)
             console.print(line)
-        if isinstance(display, ProgressBars):
-            display.remove(o.run.run_id)
-            display.advance("runs")
+        if bars is not None:
+            bars.remove(o.run.run_id)
+            bars.advance("runs")
         refresh()
 
-    with display:
-        if isinstance(display, ProgressBars):
-            display.add("runs", "runs", len(todo))
+    with bars if bars is not None else nullcontext():
+        if bars is not None:
+            bars.add("runs", "runs", len(todo))
         pool.execute(todo, on_start, on_progress, on_done, extras)
 
 

@@ -9,13 +9,34 @@ from __future__ import annotations
 import string
 
 import numpy as np
+import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
 from ugvbench.report.style import PALETTE
 
-__all__ = ["arena_axes", "draw_circles", "draw_sites", "legend_marker", "num", "panel_label"]
+__all__ = [
+    "arena_axes",
+    "draw_circles",
+    "draw_sites",
+    "entity_paths",
+    "legend_marker",
+    "num",
+    "panel_label",
+]
+
+
+def entity_paths(
+    episode: pd.DataFrame, entity: str, columns: tuple[str, ...] = ("x", "y")
+) -> np.ndarray:
+    """One episode's entities of a kind from the trajectories table, by index and step:
+    (N, T, len(columns)); (0, 0, len(columns)) where the episode has none."""
+    e = episode[episode.entity == entity].sort_values(["index", "step"])
+    if e.empty:
+        return np.zeros((0, 0, len(columns)))
+    n = e["index"].nunique()
+    return e[list(columns)].to_numpy().reshape(n, -1, len(columns))
 
 
 def draw_circles(ax: Axes, centres: np.ndarray, radius: float, color: str, zorder: float) -> None:

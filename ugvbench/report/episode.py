@@ -23,6 +23,7 @@ from ugvbench.env.render import FrameDrawer
 from ugvbench.experiment.policy import LoadedPolicy, PolicyError
 from ugvbench.experiment.run_files import atomic_write_bytes
 from ugvbench.experiment.runner import play
+from ugvbench.report.arena import entity_paths
 
 __all__ = ["EPISODE_FORMATS", "Episode", "episode_frames", "write_episode"]
 
@@ -57,17 +58,15 @@ def episode_frames(
     static = paths[paths.step == 0]
     targets = static[static.entity == "target"][["x", "y"]].to_numpy()
     obstacles = static[static.entity == "obstacle"][["x", "y"]].to_numpy()
-    ugv = paths[paths.entity == "ugv"].sort_values(["index", "step"])
-    n = int(ugv["index"].nunique())
-    xy = ugv[["x", "y"]].to_numpy().reshape(n, -1, 2)  # (M, T + 1, 2)
-    sir = ugv["sir_db"].to_numpy().reshape(n, -1)
-    bs = paths[paths.entity == "bs"].sort_values(["index", "step"])
-    w = int(bs["index"].nunique())
-    bs_xy = bs[["x", "y"]].to_numpy().reshape(w, -1, 2) if w else np.zeros((0, xy.shape[1], 2))
+    xy = entity_paths(paths, "ugv")  # (M, T + 1, 2)
+    sir = entity_paths(paths, "ugv", ("sir_db",))[..., 0]
+    n, steps = xy.shape[0], xy.shape[1] - 1
+    bs_xy = entity_paths(paths, "bs")
+    if not len(bs_xy):
+        bs_xy = np.zeros((0, steps + 1, 2))
     drawer = FrameDrawer(config, size=size)
     ret = float(metrics["return"][0])
     name = scenario or policy.run_config.scenario
-    steps = xy.shape[1] - 1
     images = [
         drawer.draw(
             xy[:, t],

@@ -21,8 +21,16 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
 from ugvbench.env.radio import RadioModel
+from ugvbench.env.render import sir_image_style
 from ugvbench.report import validation
-from ugvbench.report.arena import arena_axes, draw_circles, draw_sites, legend_marker, panel_label
+from ugvbench.report.arena import (
+    arena_axes,
+    draw_circles,
+    draw_sites,
+    entity_paths,
+    legend_marker,
+    panel_label,
+)
 from ugvbench.report.curves import Curve, curves
 from ugvbench.report.radio_figures import sir_grid
 from ugvbench.report.results import ExperimentResults, Results
@@ -292,17 +300,13 @@ def fig08_paths(results: Results) -> Drawing:
                 ax.set_axis_off()
                 continue
             e = tr[tr.eval_episode == episodes[k]]
-            bs = _paths(e, "bs")
+            bs = entity_paths(e, "bs")
             image = ax.imshow(
                 sir_grid(bs[:, -1] if cfg.n_bs else (0.0, 0.0), n, cfg),
                 extent=(-half, half, -half, half),
                 origin="lower",
-                cmap="RdBu_r",
-                vmin=cfg.sir_clip_low_db,
-                vmax=cfg.sir_clip_high_db,
-                alpha=0.55,
-                interpolation="bilinear",
                 zorder=0,
+                **sir_image_style(cfg),
             )
             draw_sites(ax, sites, size=8.0)
             static = e[e.step == 0]
@@ -320,7 +324,7 @@ def fig08_paths(results: Results) -> Drawing:
                 PALETTE["target"],
                 4,
             )
-            for i, path in enumerate(_paths(e, "ugv")):
+            for i, path in enumerate(entity_paths(e, "ugv")):
                 colour = ugv_colour(i)
                 ax.plot(path[:, 0], path[:, 1], color=colour, lw=1.3, zorder=5)
                 ax.plot(*path[0], "o", ms=5, mfc="white", mec=colour, mew=1.4, zorder=6)
@@ -367,15 +371,6 @@ def fig08_paths(results: Results) -> Drawing:
         "with the mobile BS at its final position."
     )
     return Drawing(fig, caption)
-
-
-def _paths(episode: pd.DataFrame, entity: str) -> np.ndarray:
-    """(N, T, 2) paths of one episode's entities of a kind, by index and step."""
-    e = episode[episode.entity == entity].sort_values(["index", "step"])
-    if e.empty:
-        return np.zeros((0, 0, 2))
-    n = e["index"].nunique()
-    return e[["x", "y"]].to_numpy().reshape(n, -1, 2)
 
 
 # --- Fig. 11 ---------------------------------------------------------------------------------

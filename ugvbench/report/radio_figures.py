@@ -29,7 +29,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Rectangle
 
 from ugvbench.env import CommNavConfig, CommNavCore, scenario_config
-from ugvbench.env.radio import RadioModel
+from ugvbench.env.radio import RadioModel, grid_axis, grid_points
 from ugvbench.report.arena import (
     arena_axes,
     draw_circles,
@@ -78,21 +78,6 @@ def _config(config: CommNavConfig | None) -> CommNavConfig:
     return scenario_config("main") if config is None else config
 
 
-def grid_axis(n: int, half: float = 1.0) -> np.ndarray:
-    """Centres of ``n`` equal cells covering ``[-half, half]`` (km), ascending, shaped (n,)."""
-    if int(n) < 2:
-        raise ValueError(f"n: a grid needs at least 2 points per side, got {n}")
-    n = int(n)
-    return -half + (np.arange(n) + 0.5) * (2.0 * half / n)
-
-
-def _grid_points(n: int, half: float) -> np.ndarray:
-    """The (n * n, 2) points of the grid, row-major in y: point ``i * n + j`` is (x[j], y[i])."""
-    ax = grid_axis(n, half)
-    gx, gy = np.meshgrid(ax, ax)
-    return np.stack([gx.ravel(), gy.ravel()], axis=-1)
-
-
 def _bs_array(bs_pos: Sequence[float] | np.ndarray, config: CommNavConfig) -> np.ndarray:
     """Mobile BS positions as (W, 2); a single (x, y) pair is accepted for W = 1."""
     bs = np.asarray(bs_pos, dtype=np.float64)
@@ -110,7 +95,7 @@ def _cell_powers(
 ) -> tuple[RadioModel, np.ndarray]:
     model = RadioModel(config)
     sites = model.site_positions(_bs_array(bs_pos, config))
-    return model, model.mean_power_mw(_grid_points(n, config.arena_half), sites)
+    return model, model.mean_power_mw(grid_points(n, config.arena_half), sites)
 
 
 def sir_grid(
@@ -357,7 +342,7 @@ def plot_site_layout(
             # left out under the masts, where the array nulls make specks no larger than a star.
             top2 = np.sort(power_db, axis=-1)[:, -2:]
             xs = grid_axis(n, half)
-            pts = _grid_points(n, half)
+            pts = grid_points(n, half)
             near = np.min(np.linalg.norm(pts[:, None, :] - sites[None], axis=-1), axis=-1)
             under_mast = (near < _MAST_MASK_KM).reshape(n, n)
             for c in range(power_db.shape[-1]):

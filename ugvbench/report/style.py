@@ -23,7 +23,7 @@ from matplotlib.backend_bases import FigureCanvasBase
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ugvbench.env.render import UGV_COLOURS
+from ugvbench.env.render import ENTITY_COLOURS, UGV_COLOURS
 
 __all__ = [
     "METHODS",
@@ -47,11 +47,7 @@ PNG_DPI = 150
 
 #: Colours of the entities of the CommNav arena (paper Fig. 2 and Fig. 4 conventions).
 PALETTE: dict[str, str] = {
-    "ugv": "#1f5fbf",  # blue circles
-    "mobile_bs": "#8c510a",  # brown circle
-    "obstacle": "#111111",  # black circles
-    "target": "#d7191c",  # red circles
-    "site": "#0b2e6f",  # dark blue five-pointed stars
+    **ENTITY_COLOURS,  # the environment's own frames draw the entities alike
     "boundary": "#444444",  # arena edge
     "edge": "white",  # outline of markers drawn over colour maps
 }
