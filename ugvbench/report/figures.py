@@ -249,7 +249,10 @@ def fig07_critic_loss(results: Results) -> Drawing:
             name = f"UGV {c.label}" if int(c.label) < n_ugvs else "mobile BS"
             draw_band(left, c, f"C{k}", name)
         left.set_title("(a) GA-MADDPG, per agent")
-        left.legend()
+        if per_agent:
+            left.legend()
+        else:  # as Fig. 8's and the final-performance figure's panels say it
+            left.text(0.5, 0.5, "no GA-MADDPG run", ha="center", transform=left.transAxes)
         for k, c in enumerate(per_method):
             draw_band(
                 right, c, method_colour(c.label, k), method_label(c.label), c.label == "ga-maddpg"
