@@ -257,11 +257,17 @@ CASES: dict[tuple[str, str], tuple[list[str], Callable[[Path], None] | None, set
         {2},
         "0123456789abcdef: no run of that id in {w}/results",
     ),
-    ("eval", "a bundle"): (
+    ("eval", "an unknown run id of a bundle"): (
         ["eval", "0123456789abcdef", "--results", "{w}/bundle"],
         None,
         {2},
-        "a results bundle, which keeps each run's weights by hash only",
+        "0123456789abcdef: no run of that id in the bundle {w}/bundle",
+    ),
+    ("eval", "a run id that is not a slug, of a bundle"): (
+        ["eval", "../../etc", "--results", "{w}/bundle"],
+        None,
+        {2},
+        "'../../etc': not a run id (a slug); refusing to build a path from it",
     ),
     ("eval", "a damaged run.json"): (
         ["eval", "{w}/broken"],

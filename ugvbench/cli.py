@@ -397,7 +397,7 @@ def _train_with_progress(cfg: Any, saving: Any, tensorboard: Path | None) -> Any
 def eval_(
     run: Annotated[str, typer.Argument(help="A `train --out` folder, or a run id with --results.")],
     results: Annotated[
-        Path | None, typer.Option(help="The store that holds the run id (not a bundle).")
+        Path | None, typer.Option(help="The store or bundle that holds the run id.")
     ] = None,
     scenario: Annotated[
         str | None, typer.Option(help="Evaluate on this scenario (default: the run's).")
@@ -416,9 +416,11 @@ def eval_(
     run's final evaluation) or on another scenario, more episodes or other seeds."""
     import numpy as np
 
+    from ugvbench import load_policy
     from ugvbench.env import ConfigError
     from ugvbench.experiment.envs import ENV_ERRORS
-    from ugvbench.experiment.policy import PolicyError, load_policy
+    from ugvbench.experiment.policy import PolicyError
+    from ugvbench.experiment.run_files import StoreError
     from ugvbench.report.stats import bootstrap_ci
 
     _check_paths(("RUN", run), ("--results", results))
@@ -426,7 +428,7 @@ def eval_(
     try:
         policy = load_policy(run, results)
         table = policy.evaluate(scenario, episodes, seed, overrides)
-    except (PolicyError, ConfigError, *ENV_ERRORS) as err:
+    except (PolicyError, StoreError, ConfigError, *ENV_ERRORS) as err:
         _fail(err)
     c = policy.run_config
     own = (scenario or c.scenario) == c.scenario and not overrides
@@ -615,7 +617,7 @@ def render_episode(
     run: Annotated[str, typer.Argument(help="A `train --out` folder, or a run id with --results.")],
     out: Annotated[Path, typer.Option(help="The file to write: .gif (or .mp4 with ffmpeg).")],
     results: Annotated[
-        Path | None, typer.Option(help="The store that holds the run id (not a bundle).")
+        Path | None, typer.Option(help="The store or bundle that holds the run id.")
     ] = None,
     episode: Annotated[
         int, typer.Option(min=0, max=2**31, help="Evaluation seed (0: Fig. 8's first).")
@@ -628,9 +630,10 @@ def render_episode(
 ) -> None:
     """One deterministic evaluation episode of a stored policy, drawn step by step: each UGV
     in its own colour with its trail and SIR, the mobile BS over its mean-SIR map."""
+    from ugvbench import load_policy
     from ugvbench.env import ConfigError
     from ugvbench.experiment.envs import ENV_ERRORS
-    from ugvbench.experiment.policy import PolicyError, load_policy
+    from ugvbench.experiment.policy import PolicyError
     from ugvbench.experiment.run_files import StoreError, check_writable
     from ugvbench.report.episode import EPISODE_FORMATS, episode_frames, write_episode
 
@@ -1292,7 +1295,8 @@ def export(
     ] = False,
 ) -> None:
     """Write the results bundle of a store: what the report reads of it (the training tables in
-    windows, evaluations, paths and manifests whole), small enough to commit; `ugvbench report
+    windows, evaluations, paths and manifests whole) and the runs' weights, small enough to
+    commit (`ugvbench eval RUN_ID --results OUT` evaluates a run's policy again); `ugvbench report
     --results OUT` reads it as it reads the store. With --add, the bundle grows: a sweep
     spread over machines whose stores do not last (`run --skip-bundled OUT`); with --replace,
     the bundle is the store's alone. Either way the bundle is replaced in one step: stopped at
@@ -1310,7 +1314,9 @@ def export(
         _fail(err)
     for name, (at, runs) in made.experiments.items():
         new = f" ({made.added.get(name, 0)} added)" if add else ""
-        console.print(f"{name}: {runs} runs at the {at} scale{new}")
+        weights = made.weights.get(name, 0)
+        held = "each with its weights" if weights == runs else f"{weights} with their weights"
+        console.print(f"{name}: {runs} runs at the {at} scale{new}, {held}")
     console.print(f"wrote {escape(str(made.path.parent))} ({made.bytes / 1e6:.1f} MB)")
 
 

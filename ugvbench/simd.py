@@ -15,8 +15,16 @@ CPU:
 they are imported: ``NPY_DISABLE_CPU_FEATURES`` to numpy's targets above AVX2 (names a build or
 machine lacks are ignored) and, on x86-64, ``ATEN_CPU_CAPABILITY=avx2``; each is left alone
 when the user set it or the library is imported already, and every manifest records what was in
-force (``versions.numpy_simd``, ``versions.torch_cpu``). MKL's matrix products keep their own
-choice: the regression runs and a paper-scale R-MADDPG run were identical with it.
+force (``versions.numpy_simd``, ``versions.torch_cpu``) and the CPU (``versions.cpu``).
+
+MKL's matrix products keep their own choice. Between AMD CPUs (an AVX2 and an AVX-512 EPYC)
+the regression runs and a paper-scale R-MADDPG run were identical with it; on an Intel Xeon
+(AVX-512) MKL takes Intel's kernels, which round float32 products differently in the last bit
+from those MKL runs on AMD under every ``MKL_CBWR`` and ``MKL_ENABLE_INSTRUCTIONS`` value
+tried: the 16-episode regression runs of the learners drift by up to 5e-5 of a column's scale
+(the reference policies, which multiply no matrices, are identical). Only
+``MKL_CBWR=COMPATIBLE`` is documented as the same on every x86 CPU, at about 5 times the time
+of a training-sized product, so it is not held: runs repeat bit for bit on CPUs of one vendor.
 """
 
 from __future__ import annotations
@@ -30,6 +38,7 @@ __all__ = [
     "NUMPY_ENV",
     "TORCH_ENV",
     "X86",
+    "cpu_model",
     "hold_dispatch",
     "numpy_dispatch",
     "torch_dispatch",
@@ -72,3 +81,21 @@ def torch_dispatch() -> str:
     import torch
 
     return str(torch.backends.cpu.get_cpu_capability())
+
+
+def cpu_model() -> str:
+    """The CPU's vendor and model, e.g. ``"GenuineIntel Intel(R) Xeon(R) Processor @ 2.60GHz"``
+    (``/proc/cpuinfo`` on Linux; ``platform.processor()`` elsewhere, or ``"unknown"``): where
+    MKL's matrix kernels, and so a run's last bits, may differ (module doc)."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            info = dict(
+                (k.strip(), v.strip())
+                for k, _, v in (line.partition(":") for line in f.read(65_536).splitlines())
+                if k.strip() in ("vendor_id", "model name")
+            )
+        if info:
+            return " ".join(info[k] for k in ("vendor_id", "model name") if k in info)
+    except OSError:
+        pass
+    return platform.processor() or "unknown"

@@ -8,6 +8,14 @@ hold, so version 1 is the reward it was; version 2's (``METHOD-v2-TABLE.parquet`
 reason in the CHANGELOG. The comparison allows float rounding (a reordered sum on another CPU),
 never a different computation. The final policy is checked through the final evaluation's
 episodes (``evals``), which it alone decides.
+
+Rounding on another CPU: the tables were stored on AMD EPYCs, where MKL's matrix kernels are
+not Intel's (``ugvbench.simd``); on an Intel Xeon (AVX-512) the learners' 16-episode runs
+drift from them by up to 4.9e-5 of a column's largest magnitude (GA-MADDPG's final distance
+under version 1; most columns by 1e-6 to 1e-5), the reference policies not at all. A float
+column therefore matches when every value is within ``RTOL`` of itself plus ``SCALE_TOL`` of
+its column's largest magnitude: four times that drift, while a real change of computation
+moves a column by far more (:func:`test_the_tolerance_sees_a_one_percent_change`).
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ import os
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -26,6 +35,8 @@ from ugvbench.experiment.spec import load_spec, plan_runs
 STORED = Path(__file__).parent / "regression"
 TABLES = ("episodes", "updates", "evals")
 WRITE = os.environ.get("UGVBENCH_WRITE_REGRESSION") == "1"
+#: The float columns' tolerance (module doc): relative to each value, and to the column's scale.
+RTOL, SCALE_TOL = 1e-6, 2e-4
 #: Columns added since the tables were stored (named in the CHANGELOG): MQMIX's epsilon and
 #: mean utility were not logged before ...
 ADDED = {("mqmix", "updates"): ["epsilon", "utility"]}
@@ -81,12 +92,44 @@ def test_a_short_run_matches_the_stored_one(method: str, version: int):
             if c not in stored.columns  # (tables stored since have them)
         ]
         assert added == sorted(expected), f"{t}: new columns {added}"
-        pd.testing.assert_frame_equal(
-            df[stored.columns],
-            stored,
-            check_dtype=False,
-            check_exact=False,
-            rtol=1e-6,
-            atol=1e-9,
-            obj=t,
+        assert_matches(df[stored.columns], stored, t)
+
+
+def assert_matches(new: pd.DataFrame, stored: pd.DataFrame, table: str) -> None:
+    """``new`` equals ``stored``: every column but floats exactly, floats within the CPU
+    tolerance (module doc), NaN where the stored table has NaN."""
+    assert list(new.columns) == list(stored.columns) and len(new) == len(stored), table
+    for c in stored.columns:
+        a, b = new[c].to_numpy(), stored[c].to_numpy()
+        if b.dtype.kind != "f":
+            assert (a == b).all(), f"{table}.{c}: differs"
+            continue
+        a, b = a.astype(np.float64), b.astype(np.float64)
+        assert (np.isnan(a) == np.isnan(b)).all(), f"{table}.{c}: NaN elsewhere"
+        scale = np.nanmax(np.abs(b)) if np.isfinite(b).any() else 0.0
+        gap = np.abs(a - b)[~np.isnan(b)]
+        allowed = (RTOL * np.abs(b) + SCALE_TOL * scale)[~np.isnan(b)]
+        worst = np.argmax(gap - allowed) if len(gap) else 0
+        assert (gap <= allowed).all(), (
+            f"{table}.{c}: {int((gap > allowed).sum())} value(s) beyond the tolerance; the worst "
+            f"{gap[worst]:.3g} apart (allowed {allowed[worst]:.3g}, column scale {scale:.3g})"
         )
+
+
+@pytest.mark.parametrize("change", ["actor_lr", "gamma"])
+def test_the_tolerance_sees_a_one_percent_change(change: str):
+    """MADDPG's short run with one hyperparameter 1% off does not match its stored tables: the
+    tolerance is rounding's, not a computation's."""
+    cfg = _short_run("maddpg", 2)
+    default = getattr(make_config("maddpg", **cfg.algo_overrides), change)
+    cfg = replace(cfg, algo_overrides={**cfg.algo_overrides, change: default * 0.99})
+    result = run(cfg)
+    failed = []
+    for t in TABLES:
+        stored = pd.read_parquet(_stored("maddpg", 2, t))
+        df = getattr(result, t).drop(columns=list(WALL_COLUMNS), errors="ignore")
+        try:
+            assert_matches(df[stored.columns], stored, t)
+        except AssertionError:
+            failed.append(t)
+    assert failed, f"a 1% change of {change} matched the stored tables"

@@ -72,3 +72,36 @@ def test_rgb_array_rendering_passes_the_official_render_test_and_draws_the_state
     assert parallel_env("main").render() is None
     with pytest.raises(ValueError, match="render_mode: 'video' is not one of"):
         parallel_env("main", render_mode="video")
+
+
+def test_human_rendering_shows_the_rgb_frame_in_one_window_and_closes_it(monkeypatch):
+    """``render_mode="human"``: the rgb_array frame in one matplotlib window, updated each
+    call and closed by ``close()``; nothing without a display. (No X server here: the window
+    is matplotlib's non-interactive Agg one, whose show and pause open nothing.)"""
+    import matplotlib.pyplot as plt
+
+    from ugvbench.env import render
+
+    plt.switch_backend("Agg")
+    monkeypatch.setattr(render, "has_display", lambda: False)
+    headless = parallel_env("main", render_mode="human")
+    headless.reset(seed=0)
+    assert headless.render() is None and not render._WINDOW  # nothing opened
+    monkeypatch.setattr(render, "has_display", lambda: True)
+    monkeypatch.setattr(plt, "pause", lambda interval: None)
+    env, same = (
+        parallel_env("main", render_mode="human"),
+        parallel_env("main", render_mode="rgb_array"),
+    )
+    for e in (env, same):
+        e.reset(seed=3)
+    figures = len(plt.get_fignums())
+    for _ in range(3):
+        assert env.render() is None
+        shown = render._WINDOW["image"].get_array()
+        np.testing.assert_array_equal(shown, same.render())
+        for e in (env, same):
+            e.step({a: np.full(2, 0.5) for a in e.agents})
+    assert len(plt.get_fignums()) == figures + 1  # one window, updated
+    env.close()
+    assert not render._WINDOW and len(plt.get_fignums()) == figures

@@ -56,3 +56,56 @@ def test_eval_of_a_store_run_by_id_reproduces_it(tiny_spec, tmp_path):
     assert "reproduced exactly" in said
     res = CliRunner().invoke(app, ["eval", "0123456789abcdef", "--results", str(tmp_path / "r")])
     assert res.exit_code == 2 and "no run of that id" in res.output
+
+
+def _bundle_without_weights(bundle):
+    """``bundle`` as one exported before bundles kept weights: bundle.json without them."""
+    import json
+
+    from ugvbench.experiment.store import manifest_digest
+
+    meta = json.loads((bundle / "bundle.json").read_text())
+    for entry in meta["experiments"].values():
+        entry.pop("policies", None)
+    meta["digest"] = manifest_digest(meta)
+    (bundle / "bundle.json").write_text(json.dumps(meta))
+    for p in bundle.glob("*/policies/*.pt"):
+        p.unlink()
+
+
+def test_eval_of_a_bundle_run_by_id_reproduces_it_and_names_what_it_lacks(tmp_path):
+    """The bundle keeps each run's weights byte for byte; a run id of the bundle is evaluated
+    as the store's; a bundle without them says so, and `export --add` from a store holding
+    the same run gives them back; a damaged weights file is refused naming it."""
+    runner, store, bundle = CliRunner(), tmp_path / "store", tmp_path / "bundle"
+    smoke = ["main-comparison", "--scale", "smoke", "-a", "maddpg", "-a", "rmappo"]
+    assert runner.invoke(app, ["run", *smoke, "--results", str(store)]).exit_code == 0
+    r = runner.invoke(app, ["export", "--results", str(store), "--out", str(bundle)])
+    assert r.exit_code == 0 and "2 runs at the smoke scale, each with its weights" in r.output
+    run_ids = sorted(p.stem for p in (store / "main-comparison" / "policies").glob("*.pt"))
+    for run_id in run_ids:
+        held = bundle / "main-comparison" / "policies" / f"{run_id}.pt"
+        assert (
+            held.read_bytes() == (store / "main-comparison/policies" / f"{run_id}.pt").read_bytes()
+        )
+        r = runner.invoke(app, ["eval", run_id, "--results", str(bundle)])
+        assert r.exit_code == 0 and "reproduced exactly" in " ".join(r.output.split()), r.output
+    a = ugvbench.load_policy(run_ids[0], results=bundle).evaluate(episodes=3, first_seed=5)
+    b = ugvbench.load_policy(run_ids[0], results=store).evaluate(episodes=3, first_seed=5)
+    pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+    held = bundle / "main-comparison" / "policies" / f"{run_ids[0]}.pt"
+    data = bytearray(held.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    held.write_bytes(bytes(data))
+    r = runner.invoke(app, ["eval", run_ids[0], "--results", str(bundle)])
+    assert r.exit_code == 2 and f"{run_ids[0]}.pt: its content is not what" in r.output
+
+    _bundle_without_weights(bundle)
+    r = runner.invoke(app, ["eval", run_ids[1], "--results", str(bundle)])
+    said = " ".join(r.output.split())
+    assert r.exit_code == 2 and "without its weights (exported before bundles kept" in said
+    r = runner.invoke(app, ["export", "--results", str(store), "--out", str(bundle), "--add"])
+    assert r.exit_code == 0 and "(0 added), each with its weights" in r.output, r.output
+    r = runner.invoke(app, ["eval", run_ids[1], "--results", str(bundle)])
+    assert r.exit_code == 0 and "reproduced exactly" in " ".join(r.output.split()), r.output

@@ -16,7 +16,7 @@ from ugvbench.algos.registry import ALGORITHMS
 from ugvbench.experiment.spec import load_spec, plan_runs
 from ugvbench.experiment.store import ExperimentStore, LockedError, StoreError
 from ugvbench.experiment.sweep import run_sweep
-from ugvbench.simd import numpy_dispatch
+from ugvbench.simd import cpu_model, numpy_dispatch
 
 from .conftest import stored_tables
 
@@ -38,6 +38,7 @@ def test_sweep_stores_every_run_and_resumes(tiny_spec, tmp_path):
     m = store.manifest(runs[0].run_id)
     assert m["status"] == "complete" and m["versions"]["ugvbench"]
     assert m["versions"]["numpy_simd"] == numpy_dispatch()  # the workers' numpy, as ours
+    assert m["versions"]["cpu"] == cpu_model() and m["versions"]["cpu"] != "unknown"
     assert {"started", "ended", "host", "resolved", "rows", "git_commit"} <= set(m)
     again = run_sweep(runs, tmp_path, workers=2)
     assert len(again.skipped) == 4 and not again.completed

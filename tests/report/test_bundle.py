@@ -277,3 +277,35 @@ def test_a_sweep_skips_the_runs_a_bundle_holds(tmp_path):
     assert r.exit_code == 0 and "2 runs at the smoke scale (1 added)" in r.output, r.output
     r = runner.invoke(app, ["run", *smoke, "--results", str(second), "--skip-bundled", str(first)])
     assert r.exit_code == 2 and "not a results bundle" in r.output, r.output
+
+
+def test_the_bundle_keeps_the_weights_of_the_runs_it_uses_and_no_other(store, bundle, tmp_path):
+    from ugvbench.report.bundle import read_bundle_policy
+
+    part = read_bundle_experiment(bundle, "generalisation-1")
+    assert part.held_policies == {m["run_id"] for m in part.runs}  # not the superseded run's
+    files = sorted((bundle / "generalisation-1" / "policies").iterdir())
+    assert [p.stem for p in files] == sorted(part.held_policies)
+    for m in part.runs:
+        data = read_bundle_policy(bundle, part, m["run_id"])
+        assert (
+            data
+            == ExperimentStore(store, "generalisation-1").path("policies", m["run_id"]).read_bytes()
+        )
+    # replaced by a bundle using fewer runs: the others' weights go with them
+    out = _copy(bundle, tmp_path / "b")
+    fewer = _part(store, tmp_path / "s", {"generalisation-1": {2}})
+    export_bundle(fewer, out, replace=True)
+    left = {p.stem for p in (out / "generalisation-1" / "policies").iterdir()}
+    assert left == read_bundle_experiment(out, "generalisation-1").held_policies
+    assert len(left) == 2 * GEN1 < len(part.held_policies)
+    # a bundle.json that vouches for weights of a run it does not use is refused
+    meta = json.loads((out / BUNDLE_FILE).read_text())
+    entry = meta["experiments"]["generalisation-1"]["policies"]
+    entry["0123456789abcdef"] = next(iter(entry.values()))
+    from ugvbench.experiment.store import manifest_digest
+
+    meta["digest"] = manifest_digest(meta)
+    (out / BUNDLE_FILE).write_text(json.dumps(meta))
+    with pytest.raises(StoreError, match="weights of '0123456789abcdef', not a run the bundle"):
+        read_bundle_experiment(out, "generalisation-1")

@@ -38,6 +38,7 @@ def test_a_real_run_made_again_reproduces_the_bundle_to_the_bit(tmp_path):
     for kind in ("updates", "evals", "trajectories"):
         assert "equal at the bundle's resolution" in details[kind], details
     assert "wall_s aside" in details["episodes"]
+    assert details["policies"].endswith("the bundle's copy is identical"), details
     assert any("not a run of the bundle" in n for n in checked.notes)
 
 

@@ -2,8 +2,9 @@
 
 ``load_policy(path)`` takes a ``train --out`` folder (``run.json`` and ``policy.pt``);
 ``load_policy(run_id, results=STORE)`` a run of a results store, found by its id in any of the
-store's experiments (every file checked against its manifest first). The policy acts as it did
-in its run's evaluations (deterministic, no exploration)::
+store's experiments (every file checked against its manifest first). ``ugvbench.load_policy``
+also takes a results bundle as ``results`` (:func:`ugvbench.report.bundle.bundled_policy`).
+The policy acts as it did in its run's evaluations (deterministic, no exploration)::
 
     policy = load_policy("runs/maddpg-0")
     episodes = policy.evaluate()                              # the run's scenario and seeds
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import pandas as pd
 import torch
@@ -30,7 +31,7 @@ from ugvbench.experiment.run_files import load_policy as load_weights
 from ugvbench.experiment.runner import RunConfig, play
 from ugvbench.inputs import load_json
 
-__all__ = ["LoadedPolicy", "PolicyError", "load_policy"]
+__all__ = ["LoadedPolicy", "PolicyError", "load_policy", "policy_weights"]
 
 
 class PolicyError(StoreError):
@@ -113,7 +114,7 @@ def load_policy(run: str | Path, results: Path | None = None) -> LoadedPolicy:
         raise PolicyError(f"{meta_path}: not a run's record ({err})") from None
     evals = folder / "evals.parquet"
     final = _final(pd.read_parquet(evals)) if evals.is_file() else None
-    return LoadedPolicy(_weights(weights_path), cfg, str(folder), final)
+    return LoadedPolicy(policy_weights(weights_path), cfg, str(folder), final)
 
 
 def _from_store(run_id: str, results: Path) -> LoadedPolicy:
@@ -122,8 +123,7 @@ def _from_store(run_id: str, results: Path) -> LoadedPolicy:
 
     if is_bundle(results):
         raise PolicyError(
-            f"{results}: a results bundle, which keeps each run's weights by hash only; "
-            "evaluate the run from the store it was exported from (--results STORE)"
+            f"{results}: a results bundle; `ugvbench.load_policy` reads a bundle's runs"
         )
     stores = [
         ExperimentStore(results, folder.name)
@@ -141,15 +141,21 @@ def _from_store(run_id: str, results: Path) -> LoadedPolicy:
     manifest = store.manifest(run_id)
     cfg = RunConfig(**manifest["run_config"])
     evals = pd.read_parquet(store.path("evals", run_id))
-    weights = _weights(store.path("policies", run_id))
+    weights = policy_weights(store.path("policies", run_id))
     return LoadedPolicy(weights, cfg, f"{store.dir} run {run_id}", _final(evals))
 
 
-def _weights(path: Path) -> dict[str, torch.Tensor]:
+def policy_weights(file: Path | BinaryIO, where: str | None = None) -> dict[str, torch.Tensor]:
+    """Weights read from ``file`` (a path or bytes), tensors only (``weights_only=True``); a
+    file that is not weights is a :class:`PolicyError` naming ``where`` (default: the path)."""
+    where = where or str(file)
     try:
-        return load_weights(path)
+        weights = load_weights(file)
     except Exception as err:  # any torch error: not a policy file
-        raise PolicyError(f"{path}: not a policy's weights ({type(err).__name__})") from None
+        raise PolicyError(f"{where}: not a policy's weights ({type(err).__name__})") from None
+    if not isinstance(weights, dict):
+        raise PolicyError(f"{where}: not a policy's weights (not a dict of tensors)")
+    return weights
 
 
 def _final(evals: pd.DataFrame) -> pd.DataFrame | None:

@@ -21,7 +21,7 @@ import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 import pandas as pd
 import torch
@@ -206,6 +206,7 @@ def write_run_dir(result: RunResult, out: Path, extra: dict[str, Any] | None = N
     return paths
 
 
-def load_policy(path: Path) -> dict[str, torch.Tensor]:
-    """Load saved policy weights safely (tensors only, never arbitrary objects)."""
+def load_policy(path: Path | BinaryIO) -> dict[str, torch.Tensor]:
+    """Load saved policy weights (a path or a binary file) safely: tensors only, never
+    arbitrary objects."""
     return torch.load(path, weights_only=True)

@@ -79,7 +79,7 @@ from ugvbench.experiment.runner import RUN_LIMITS, RunConfig, RunResult
 from ugvbench.experiment.spec import PlannedRun, valid_name
 from ugvbench.inputs import load_json
 from ugvbench.lockfile import lock_provenance
-from ugvbench.simd import numpy_dispatch, torch_dispatch
+from ugvbench.simd import cpu_model, numpy_dispatch, torch_dispatch
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -456,6 +456,7 @@ class ExperimentStore:
                 "numpy": np.__version__,
                 "numpy_simd": numpy_dispatch(),
                 "torch_cpu": torch_dispatch(),
+                "cpu": cpu_model(),
                 "ugvbench": __version__,
             },
             "lock": lock_provenance(),

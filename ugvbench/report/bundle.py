@@ -17,11 +17,18 @@ tables at the report's resolution (:mod:`ugvbench.report.windows`), and ``ugvben
     <bundle>/<experiment>/updates.parquet      one row per window of gradient steps and agent
     <bundle>/<experiment>/evals.parquet        whole: every evaluation episode
     <bundle>/<experiment>/trajectories.parquet whole: the final evaluation's paths (Fig. 8)
+    <bundle>/<experiment>/policies/<run_id>.pt the final weights of each run used, the store's
+                                          file byte for byte (its sha256 is the one the
+                                          run's manifest records), so ``ugvbench eval RUN_ID
+                                          --results BUNDLE`` evaluates it again; a bundle
+                                          exported before bundles kept weights has none
 
 Reading checks what the store's reader checks: no symbolic links or special files, every
-file's sha256 against ``bundle.json``, every manifest's digest, the tables' columns, and that
-each row's labels are those of a manifest of the bundle; any mismatch is a
-:class:`~ugvbench.experiment.store.StoreError` naming the file. Nothing is unpickled.
+file's sha256 against ``bundle.json``, every manifest's digest, the tables' columns, that
+each row's labels are those of a manifest of the bundle, and that each policy recorded is of a
+run used, of the sha256 that run's manifest records (its bytes are hashed when read:
+:func:`read_bundle_policy`); any mismatch is a :class:`~ugvbench.experiment.store.StoreError`
+naming the file. Nothing is unpickled; weights are read with ``weights_only=True``.
 """
 
 from __future__ import annotations
@@ -32,7 +39,7 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 import pyarrow as pa
@@ -47,6 +54,7 @@ from ugvbench.experiment.run_files import (
 from ugvbench.experiment.spec import SCALES, valid_name
 from ugvbench.experiment.store import (
     BUNDLE_FILE,
+    RUN_ID,
     RUN_OPTIONAL,
     TABLES,
     git_commit,
@@ -55,22 +63,29 @@ from ugvbench.experiment.store import (
     manifest_problem,
     mislabelled,
     read_regular,
+    with_reward_version,
 )
 from ugvbench.inputs import load_json
 from ugvbench.lockfile import lock_provenance
 from ugvbench.report.windows import EPISODE_SPREADS, EPISODE_WINDOWS, ROWS, UPDATE_WINDOWS
+
+if TYPE_CHECKING:
+    from ugvbench.experiment.policy import LoadedPolicy
 
 __all__ = [
     "BUNDLE_FILE",
     "FORMAT",
     "BundleExperiment",
     "bundle_columns",
+    "bundled_policy",
     "bundled_run_ids",
     "experiment_files",
     "is_bundle",
     "is_leftover",
+    "policy_file",
     "read_bundle",
     "read_bundle_experiment",
+    "read_bundle_policy",
     "recover_bundle",
     "write_bundle",
 ]
@@ -78,13 +93,28 @@ __all__ = [
 #: Bump when the layout or the columns change; a bundle of another format is refused.
 FORMAT = 1
 _MANIFESTS = "manifests.json"
+_POLICIES = "policies"
 #: The report's resolution the training tables were reduced to.
 _WINDOWS = {"episodes": EPISODE_WINDOWS, "updates": UPDATE_WINDOWS}
 
 
-def experiment_files(name: str) -> list[str]:
-    """The files of an experiment in a bundle, relative to the bundle."""
-    return [f"{name}/{_MANIFESTS}", *(f"{name}/{t}.parquet" for t in TABLES)]
+def policy_file(name: str, run_id: str) -> str:
+    """Where a run's weights lie in a bundle, relative to it (``run_id`` must be a slug)."""
+    if not isinstance(run_id, str) or not RUN_ID.match(run_id):
+        raise StoreError(f"{run_id!r}: not a run id (a slug); refusing to build a path from it")
+    return f"{name}/{_POLICIES}/{run_id}.pt"
+
+
+def experiment_files(name: str, entry: Mapping[str, Any] | None = None) -> list[str]:
+    """The files of an experiment in a bundle, relative to the bundle: its tables and
+    manifests, and the policies that its ``bundle.json`` ``entry`` (where given) records."""
+    policies = entry.get(_POLICIES) if isinstance(entry, Mapping) else None
+    held = sorted(policies) if isinstance(policies, Mapping) else []
+    return [
+        f"{name}/{_MANIFESTS}",
+        *(f"{name}/{t}.parquet" for t in TABLES),
+        *(policy_file(name, run_id) for run_id in held),
+    ]
 
 
 def bundle_columns(table: str) -> list[str]:
@@ -106,6 +136,11 @@ class BundleExperiment:
     failed: list[dict[str, Any]] = field(default_factory=list)
     superseded: list[dict[str, Any]] = field(default_factory=list)
     other_scales: dict[str, int] = field(default_factory=dict)
+    #: the weights' file bytes of runs used, by run id (what an export writes; reading a
+    #: bundle leaves it empty: :func:`read_bundle_policy` reads one when asked)
+    policies: dict[str, bytes] = field(default_factory=dict)
+    #: the run ids whose weights the bundle read holds
+    held_policies: frozenset[str] = frozenset()
 
 
 def _json_bytes(data: object) -> bytes:
@@ -172,7 +207,15 @@ def write_bundle(out: Path, experiments: list[BundleExperiment]) -> Path:
             staged.append(_staged(folder / _MANIFESTS))
             files["manifests"] = {"sha256": atomic_write_bytes(staged[-1], data)}
             files["manifests"]["bytes"] = len(data)
+            policies = {}
+            for run_id, data in sorted(_checked_policies(exp).items()):
+                staged.append(_staged(out / policy_file(exp.name, run_id)))
+                staged[-1].parent.mkdir(parents=True, exist_ok=True)
+                policies[run_id] = {"sha256": atomic_write_bytes(staged[-1], data)}
+                policies[run_id]["bytes"] = len(data)
             entries[exp.name] = {"scale": exp.scale, "runs": len(exp.runs), "files": files}
+            if policies:
+                entries[exp.name][_POLICIES] = policies
         meta: dict[str, Any] = {
             "format": FORMAT,
             "windows": _WINDOWS,
@@ -192,10 +235,36 @@ def write_bundle(out: Path, experiments: list[BundleExperiment]) -> Path:
     return out / BUNDLE_FILE
 
 
+def _checked_policies(exp: BundleExperiment) -> dict[str, bytes]:
+    """``exp``'s weights to write: each of a run it uses, of the sha256 its manifest records."""
+    runs = {m["run_id"]: m for m in exp.runs}
+    for run_id, data in exp.policies.items():
+        if run_id not in runs:
+            raise StoreError(f"{exp.name}: weights of run {run_id!r}, which is not a run it uses")
+        if sha256_hex(data) != runs[run_id]["files"]["policies"]["sha256"]:
+            raise StoreError(
+                f"{exp.name}: the weights given for run {run_id} are not the ones its manifest "
+                "records (sha256 mismatch); export them from the run's store"
+            )
+    return dict(exp.policies)
+
+
+def _folders(root: Path) -> list[Path]:
+    """The bundle's folder, its experiments' folders and their policies' folders (no links)."""
+    found, todo = [], [root]
+    while todo:
+        folder = todo.pop()
+        found.append(folder)
+        if folder == root or folder.parent == root:
+            todo.extend(d for d in folder.iterdir() if d.is_dir() and not d.is_symlink())
+    return found
+
+
 def _clear_leftovers(root: Path) -> None:
-    """Remove what a write stopped before its commit left in the bundle's folder and its
-    experiments' folders (staged and temporary files: hidden names, never read)."""
-    for folder in (root, *(d for d in root.iterdir() if d.is_dir() and not d.is_symlink())):
+    """Remove what a write stopped before its commit left in the bundle's folder, its
+    experiments' folders and their policies' (staged and temporary files: hidden names, never
+    read)."""
+    for folder in _folders(root):
         for p in folder.iterdir():
             if p.is_file() and not p.is_symlink() and is_leftover(p) and p.name != _COMMIT:
                 p.unlink()
@@ -211,24 +280,28 @@ def recover_bundle(root: Path) -> bool:
         return False
     try:
         meta = load_json(read_regular(commit))
-        names = [n for n in meta["experiments"] if valid_name(n)]
-    except (OSError, ValueError, KeyError, TypeError, StoreError) as err:
+        entries = {n: e for n, e in meta["experiments"].items() if valid_name(n)}
+        new_files = {f for n, e in entries.items() for f in experiment_files(n, e)}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError, StoreError) as err:
         raise StoreError(
             f"{commit}: a replace of this bundle was stopped and its record is unreadable "
             f"({err}); export the bundle again"
         ) from None
     try:
-        for name in names:
-            for f in experiment_files(name):
-                if _staged(root / f).exists():
-                    os.replace(_staged(root / f), root / f)
+        for f in sorted(new_files):
+            if _staged(root / f).exists():
+                os.replace(_staged(root / f), root / f)
         before = (root / BUNDLE_FILE).exists()
         old = read_bundle(root, recover=False)["experiments"] if before else {}
-        for name in sorted(set(old) - set(names)):  # an earlier bundle's, not exported now
-            for f in experiment_files(name):
-                (root / f).unlink(missing_ok=True)
-            if (root / name).is_dir() and not any((root / name).iterdir()):
-                (root / name).rmdir()
+        # an earlier bundle's files that the new one lacks (its experiments not exported now,
+        # the weights of runs it no longer uses)
+        old_files = {f for n, e in old.items() for f in experiment_files(n, e)}
+        for f in sorted(old_files - new_files):
+            (root / f).unlink(missing_ok=True)
+        for name in sorted(old):
+            for folder in (root / name / _POLICIES, root / name):
+                if folder.is_dir() and not folder.is_symlink() and not any(folder.iterdir()):
+                    folder.rmdir()
         os.replace(commit, root / BUNDLE_FILE)
     except OSError as err:
         raise StoreError(
@@ -360,7 +433,69 @@ def read_bundle_experiment(root: Path, name: str) -> BundleExperiment | None:
         failed=_manifest_list(mpath, doc, "failed", name),
         superseded=_manifest_list(mpath, doc, "superseded", name),
         other_scales={str(k): int(v) for k, v in other.items()} if isinstance(other, dict) else {},
+        held_policies=frozenset(_policy_entries(root, name, entry, by_id)),
     )
+
+
+def _policy_entries(
+    root: Path, name: str, entry: Mapping[str, Any], runs: Mapping[str, dict[str, Any]]
+) -> dict[str, Mapping[str, Any]]:
+    """The weights ``bundle.json`` records of experiment ``name``, checked: each of a run it
+    uses, of the sha256 that run's manifest records (the bytes are hashed when read)."""
+    policies = entry.get(_POLICIES, {})
+    where = f"{Path(root) / BUNDLE_FILE}: {name}"
+    if not isinstance(policies, dict):
+        raise StoreError(f"{where}: its policies are not an object of run ids")
+    for run_id, record in policies.items():
+        policy_file(name, run_id)  # a slug, or refused
+        if run_id not in runs or not isinstance(record, dict):
+            raise StoreError(f"{where}: weights of {run_id!r}, not a run the bundle uses")
+        if record.get("sha256") != runs[run_id]["files"]["policies"]["sha256"]:
+            raise StoreError(
+                f"{where}: the weights of run {run_id} are not the ones its manifest records "
+                "(sha256 mismatch); export the bundle again"
+            )
+    return policies
+
+
+def read_bundle_policy(root: Path, part: BundleExperiment, run_id: str) -> bytes | None:
+    """The bytes of run ``run_id``'s weights in the bundle at ``root`` (``part``: its
+    experiment as read), checked against ``bundle.json`` and so against the run's manifest
+    (None: the bundle holds none, as one exported before bundles kept weights)."""
+    if run_id not in part.held_policies:
+        return None
+    entry = read_bundle(root)["experiments"][part.name][_POLICIES][run_id]
+    return _read_file(Path(root) / policy_file(part.name, run_id), entry)
+
+
+def bundled_policy(root: Path, run_id: str) -> LoadedPolicy:
+    """The policy of run ``run_id`` of the bundle at ``root``, found in any of its experiments
+    (:class:`~ugvbench.experiment.policy.LoadedPolicy`, with the run's final evaluation)."""
+    from ugvbench.experiment.policy import LoadedPolicy, PolicyError, policy_weights
+    from ugvbench.experiment.runner import RunConfig
+
+    policy_file("", run_id)  # a slug, or refused
+    for name in sorted(read_bundle(root)["experiments"]):
+        part = read_bundle_experiment(root, name)
+        manifest = next((m for m in part.runs if m["run_id"] == run_id), None) if part else None
+        if part is None or manifest is None:
+            continue
+        data = read_bundle_policy(root, part, run_id)
+        if data is None:
+            raise PolicyError(
+                f"{root}: holds run {run_id} ({manifest['algorithm']} {manifest['scenario']} "
+                f"seed {manifest['seed']}) without its weights (exported before bundles kept "
+                "them); make the run again (`ugvbench verify` says how) and export it with "
+                "--add, which adds the weights of the same run"
+            )
+        cfg = RunConfig(**with_reward_version(manifest)["run_config"])
+        evals = part.tables["evals"]
+        evals = evals[evals["run_id"] == run_id]
+        final = evals[evals.eval_round == evals.eval_round.max()].reset_index(drop=True)
+        source = f"{root} ({name}) run {run_id}"
+        weights = policy_weights(io.BytesIO(data), source)
+        return LoadedPolicy(weights, cfg, source, None if final.empty else final)
+    raise PolicyError(f"{run_id}: no run of that id in the bundle {root}")
 
 
 def bundled_run_ids(root: Path, name: str) -> set[str]:

@@ -3,7 +3,8 @@
 The bundle holds exactly what the report loads of the store: :func:`export_bundle` loads each
 experiment with the report's own loader (every table hashed against its manifest, one run per
 seed, the training tables in windows) and writes it, so that the report of the bundle is the
-report of the store.
+report of the store; and the weights of each run it uses, byte for byte (hashed against the
+run's manifest), so that ``ugvbench eval RUN_ID --results BUNDLE`` evaluates them again.
 """
 
 from __future__ import annotations
@@ -14,8 +15,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from ugvbench.experiment.run_files import StoreError
+from ugvbench.experiment.run_files import StoreError, sha256_hex
 from ugvbench.experiment.spec import experiment_names
+from ugvbench.experiment.store import ExperimentStore, read_regular
 from ugvbench.report.bundle import (
     BUNDLE_FILE,
     BundleExperiment,
@@ -24,23 +26,26 @@ from ugvbench.report.bundle import (
     is_leftover,
     read_bundle,
     read_bundle_experiment,
+    read_bundle_policy,
     write_bundle,
 )
 from ugvbench.report.results import check_results_root, load_results, one_per_seed
 from ugvbench.report.verify import differences
 
-__all__ = ["ExportSummary", "add_runs", "export_bundle"]
+__all__ = ["ExportSummary", "add_runs", "bundle_policies", "export_bundle", "store_policies"]
 
 
 @dataclass(frozen=True)
 class ExportSummary:
     """What an export wrote: per experiment its scale and runs, and the bundle's bytes;
-    with ``add``, per experiment the runs the store added to the bundle."""
+    with ``add``, per experiment the runs the store added to the bundle; per experiment the
+    runs whose weights the bundle holds."""
 
     path: Path
     experiments: dict[str, tuple[str | None, int]]
     bytes: int
     added: dict[str, int] = field(default_factory=dict)
+    weights: dict[str, int] = field(default_factory=dict)
 
 
 def export_bundle(
@@ -85,6 +90,7 @@ def export_bundle(
             failed=r.failed,
             superseded=r.superseded,
             other_scales=r.other_scales,
+            policies=store_policies(results, r.name, r.manifests),
         )
         for r in loaded.experiments.values()
         if r.available
@@ -96,18 +102,47 @@ def export_bundle(
         for name in read_bundle(out)["experiments"]:
             bundled = read_bundle_experiment(out, name)
             assert bundled is not None  # an experiment that read_bundle lists
+            bundled.policies = bundle_policies(out, bundled)
             if name in parts:
                 parts[name], added[name] = add_runs(bundled, parts[name])
             else:
                 parts[name] = bundled
     path = write_bundle(out, list(parts.values()))
-    files = [path, *(out / f for p in parts.values() for f in experiment_files(p.name))]
+    entries = read_bundle(out)["experiments"]
+    files = [path, *(out / f for n, e in entries.items() for f in experiment_files(n, e))]
     return ExportSummary(
         path=path,
         experiments={p.name: (p.scale, len(p.runs)) for p in parts.values()},
         bytes=sum(f.stat().st_size for f in files),
         added=added,
+        weights={p.name: len(p.policies) for p in parts.values()},
     )
+
+
+def store_policies(results: Path, name: str, runs: Sequence[dict]) -> dict[str, bytes]:
+    """The weights' file bytes of ``runs`` of experiment ``name`` in the store at ``results``,
+    each of the sha256 its manifest records."""
+    store = ExperimentStore(results, name)
+    policies = {}
+    for m in runs:
+        path = store.path("policies", m["run_id"])
+        try:
+            data = read_regular(path)
+        except OSError as err:
+            raise StoreError(f"{path}: unreadable ({err.strerror or err})") from None
+        if sha256_hex(data) != m["files"]["policies"]["sha256"]:
+            raise StoreError(
+                f"{path}: not the weights its manifest records (sha256 mismatch): changed "
+                "after the run; `ugvbench run` makes the run again"
+            )
+        policies[m["run_id"]] = data
+    return policies
+
+
+def bundle_policies(root: Path, part: BundleExperiment) -> dict[str, bytes]:
+    """The weights that the bundle at ``root`` holds of ``part``'s runs, checked."""
+    found = {run_id: read_bundle_policy(root, part, run_id) for run_id in part.held_policies}
+    return {run_id: data for run_id, data in sorted(found.items()) if data is not None}
 
 
 def add_runs(bundled: BundleExperiment, new: BundleExperiment) -> tuple[BundleExperiment, int]:
@@ -150,6 +185,9 @@ def add_runs(bundled: BundleExperiment, new: BundleExperiment) -> tuple[BundleEx
         m["run_id"]: m
         for m in [*bundled.superseded, *new.superseded, *lost, *bundled.failed, *new.failed]
     }
+    # the weights of each run kept, the bundle's or, where it has none (exported before bundles
+    # kept weights), the store's copy of that same run (same sha256: checked above)
+    weights = {**new.policies, **bundled.policies}
     return BundleExperiment(
         name=new.name,
         scale=new.scale,
@@ -158,4 +196,5 @@ def add_runs(bundled: BundleExperiment, new: BundleExperiment) -> tuple[BundleEx
         failed=[m for i, m in runs.items() if i not in complete and m.get("status") == "failed"],
         superseded=[m for i, m in runs.items() if i not in kept and m.get("status") != "failed"],
         other_scales={**bundled.other_scales, **new.other_scales},
+        policies={i: weights[i] for i in sorted(kept) if i in weights},
     ), len(kept - set(theirs))

@@ -16,7 +16,9 @@ in that store and compares, per run:
   exactly, so that a bundle whose values were rewritten (its hashes recomputed) does not
   verify; the updates, evaluations and final-evaluation paths also by the sha256 of the new
   files against those the bundle's manifest recorded of the original run's, full resolution;
-- the weights, which a bundle does not hold, by their sha256 only.
+- the weights by their sha256: the new run's file against the one the bundle's manifest
+  recorded, and against the bundle's copy of the weights where it holds one (a bundle
+  exported before bundles kept weights holds none).
 
 What could not be checked (the wall clocks, the weights beyond their hash, the training tables
 beyond the windows and the hash) and what made the bundle (ugvbench version, commit, lock) are
@@ -37,10 +39,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ugvbench.experiment.run_files import StoreError
+from ugvbench.experiment.run_files import StoreError, sha256_hex
 from ugvbench.experiment.runner import WALL_COLUMNS
 from ugvbench.experiment.store import TABLES, ExperimentStore, with_reward_version
-from ugvbench.report.bundle import bundle_columns, read_bundle, read_bundle_experiment
+from ugvbench.report.bundle import (
+    bundle_columns,
+    read_bundle,
+    read_bundle_experiment,
+    read_bundle_policy,
+)
 from ugvbench.report.windows import WINDOWED, compensated_window_means
 
 __all__ = [
@@ -185,7 +192,11 @@ def _store_check(store: ExperimentStore, run_id: str) -> TableCheck:
 
 
 def _check_run(
-    store: ExperimentStore, mine: dict, theirs: dict, bundled: dict[str, pd.DataFrame]
+    store: ExperimentStore,
+    mine: dict,
+    theirs: dict,
+    bundled: dict[str, pd.DataFrame],
+    weights: bytes | None = None,
 ) -> list[TableCheck]:
     """The checks of one run: its store files against its manifest first, then its config,
     then every table's rows (at the bundle's resolution) against the bundle's rows, and each
@@ -215,18 +226,22 @@ def _check_run(
             else "sha256 differs from the original's"
         )
         checks.append(TableCheck(kind, same_file and rows.equal, f"{head}; {rows.detail}"))
+    digest = mine["files"]["policies"]["sha256"]
     same = "policies" not in differ
-    checks.append(
-        TableCheck(
-            "policies",
-            same,
-            "identical to the original run's weights (sha256 "
-            f"{mine['files']['policies']['sha256'][:12]}; a bundle holds no weights, only "
-            "their hash)"
-            if same
-            else "the weights' sha256 differs from the original's",
-        )
+    copy = (
+        "the bundle holds no copy of them (exported before bundles kept weights)"
+        if weights is None
+        else "the bundle's copy is identical"
+        if sha256_hex(weights) == digest
+        else "the bundle's copy differs"
     )
+    same = same and (weights is None or sha256_hex(weights) == digest)
+    detail = (
+        "identical to the original run's weights"
+        if "policies" not in differ
+        else ("the weights' sha256 differs from the original's")
+    )
+    checks.append(TableCheck("policies", same, f"{detail} (sha256 {digest[:12]}); {copy}"))
     return checks
 
 
@@ -251,8 +266,8 @@ def provenance_notes(meta: dict, manifests: Sequence[dict]) -> list[str]:
     return [
         made,
         "not checked: the episodes' wall-clock columns (a clock differs on every run); the "
-        "weights beyond their sha256 (a bundle holds no weights); the training tables at full "
-        "resolution beyond their sha256 (the bundle holds them in windows)",
+        "weights beyond their sha256; the training tables at full resolution beyond their "
+        "sha256 (the bundle holds them in windows)",
     ]
 
 
@@ -286,7 +301,8 @@ def verify_bundle(
                     f"{m['scale']} scale) is not a run of the bundle (another config or seed)"
                 )
                 continue
-            checks = _check_run(store, m, theirs[m["run_id"]], part.tables)
+            weights = read_bundle_policy(bundle, part, m["run_id"])
+            checks = _check_run(store, m, theirs[m["run_id"]], part.tables, weights)
             compared.append(m)
             labels = (m["scenario"], m["algorithm"], int(m["seed"]), m["run_id"])
             out.runs.append(RunCheck(name, *labels, checks))
