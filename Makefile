@@ -49,8 +49,9 @@ check-lock: venv
 test: lint check-lock
 	$(BIN)/python -m pytest -q -n auto --dist worksteal
 
-# the longest tests (a learning curve on main, whole reports), kept out of `make test` so that
-# it stays under 10 minutes on 2 cores; CI runs them too (.ci/run)
+# the slow tier: every learning test, the longest whole-report, bundle and sensitivity tests,
+# kills and signals; kept out of `make test` (the fast tier, meant to stay under 4 minutes on
+# 2 cores, every module still exercised); CI runs both (.ci/run)
 test-slow: venv
 	$(BIN)/python -m pytest -q -n auto --dist worksteal -m slow
 

@@ -1188,7 +1188,10 @@ def status(results: ResultsOpt = Path("results"), verify: VerifyOpt = True) -> N
 def report(
     experiments: Annotated[
         list[str] | None,
-        typer.Argument(help="Experiments to report (default: every spec in experiments/)."),
+        typer.Argument(
+            help="Experiments to report, by name or spec file (default: every spec in "
+            "experiments/)."
+        ),
     ] = None,
     results: ResultsOpt = Path("results"),
     out: Annotated[
@@ -1216,10 +1219,13 @@ def report(
     ] = None,
 ) -> None:
     """Every figure and the paper's claims, from the stored results alone (every table read
-    is first checked against the content hash its manifest records)."""
+    is first checked against the content hash its manifest records). An experiment of one's
+    own (a spec file, as `run` takes) gets the generic study: learning curves, final-performance
+    intervals, probability of improvement and performance profiles."""
     from ugvbench.experiment.spec import SpecError
     from ugvbench.experiment.store import StoreError
     from ugvbench.report.build import FIG6, make_report, readme_block, write_readme_block
+    from ugvbench.report.studies import generic
 
     target = out if out is not None else results / "report"
     _check_paths(("--results", results), ("--out", target), ("--readme", readme))
@@ -1244,21 +1250,27 @@ def report(
         console.print(f"[yellow]missing:[/yellow] {escape(line)}", soft_wrap=True)
     for stem, why in made.missing_figures.items():
         console.print(f"[yellow]not drawn:[/yellow] {stem}: {escape(why)}", soft_wrap=True)
-    table = Table(title="the paper's claims")
-    for col in ("#", "experiment", "verdict", "why"):
-        table.add_column(col)
-    colours = {"supported": "green", "not supported": "red", "inconclusive": "yellow"}
-    for c in [*made.claims, *made.beyond]:
-        v = str(c.verdict)
-        row = [escape(str(c.number)), escape(str(c.experiment)), f"[{colours[v]}]{v}[/]"]
-        table.add_row(*row, escape(c.reason))
-    console.print(table)
+    if made.claims or made.beyond:
+        table = Table(title="the paper's claims")
+        for col in ("#", "experiment", "verdict", "why"):
+            table.add_column(col)
+        colours = {"supported": "green", "not supported": "red", "inconclusive": "yellow"}
+        for c in [*made.claims, *made.beyond]:
+            v = str(c.verdict)
+            row = [escape(str(c.number)), escape(str(c.experiment)), f"[{colours[v]}]{v}[/]"]
+            table.add_row(*row, escape(c.reason))
+        console.print(table)
+    for name, found in made.studies.items():
+        for line in generic.summary(found):
+            console.print(f"{escape(name)}: {escape(line)}", soft_wrap=True)
     n = sum(len(p) for p in made.figures.values())
     console.print(
         f"wrote {len(made.figures)} figures ({n} files) and {made.documents[0].name}, "
         f"{made.documents[1].name} to {escape(str(target))}",
         soft_wrap=True,
     )
+    if readme is not None and not made.claims:
+        _fail("--readme: the README's block holds the paper's claims; report a paper experiment")
     if readme is not None:
         figure = os.path.relpath(target / f"{FIG6}.png", readme.resolve().parent)
         try:

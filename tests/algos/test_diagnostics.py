@@ -94,6 +94,7 @@ def _probed(**overrides):
     return cfg, result, probes
 
 
+@pytest.mark.slow
 def test_a_collapsing_run_shows_saturation_and_a_one_way_critic_and_a_frozen_one_does_not():
     cfg, result, probes = _probed(actor_lr=1e-3, critic_lr=1e-3)
     assert [p.episodes for p in probes] == [0, 64, 128, 192, 256, 320]

@@ -304,6 +304,7 @@ def test_runs_rotate_genomes_every_measure_steps_and_are_deterministic() -> None
     assert np.isfinite(updates.contribution).all()
 
 
+@pytest.mark.slow
 def test_learning_beats_random() -> None:
     start = time.perf_counter()
     learned = final_eval_return("ga-maddpg", 400, {**FAST, "update_population_rate": 50})

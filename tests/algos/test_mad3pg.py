@@ -208,6 +208,7 @@ def test_actor_step_raises_the_expected_value_of_its_own_action() -> None:
 
 
 # --- the training loop -------------------------------------------------------------------------
+@pytest.mark.slow
 def test_learns_the_reduced_task() -> None:
     """n_step 5 (the default); MADDPG reaches about +1.4 with the same settings."""
     beats_random("mad3pg", 400, FAST)

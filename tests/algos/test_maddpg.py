@@ -99,6 +99,7 @@ def test_policy_weights_load_with_weights_only(tmp_path):
     assert any(k.startswith("actor.") for k in state)
 
 
+@pytest.mark.slow
 def test_maddpg_beats_random_on_the_reduced_task():
     trained = final_eval_return("maddpg", episodes=400, algo_overrides=FAST)
     baseline = random_return()

@@ -271,6 +271,7 @@ def test_runs_are_deterministic_and_log_one_row_per_step_and_agent() -> None:
     assert not np.array_equal(first.episodes["return"], other.episodes["return"])
 
 
+@pytest.mark.slow
 def test_learns_the_reduced_task() -> None:
     # The default (reference) config, 800 episodes in batches of 16 (50 PPO updates of 10
     # epochs). Measured (final return, random -19.7): seeds 0-5: +8.6, +5.2, +6.9, +9.8, +10.0,
@@ -322,6 +323,7 @@ def test_discrete_ppo_update_trains_the_logits() -> None:
     assert "log_std" not in learner.policy_state_dict()
 
 
+@pytest.mark.slow
 def test_learns_the_reduced_task_with_discrete_moves() -> None:
     # As the continuous test, over the 5 moves. Measured (final return, random -19.7): seeds
     # 0, 1: +10.2, +7.8, in 3-6 s.

@@ -295,5 +295,6 @@ def test_trains_on_the_full_scenario() -> None:
     assert (updates.groupby("agent")["alpha"].last() < 1.0).all()  # entropy above -2: alpha falls
 
 
+@pytest.mark.slow
 def test_learns_the_reduced_task() -> None:
     beats_random("masac", episodes=400, algo_overrides=FAST)

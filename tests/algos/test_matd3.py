@@ -92,6 +92,7 @@ def _short_run() -> RunConfig:
     return short_run("matd3", **{**FAST, "batch_size": 32, "learning_starts": 200})
 
 
+@pytest.mark.slow
 def test_learns_the_reduced_task() -> None:
     # FAST with update_every 2, so that with policy_delay 2 the actors take as many steps as
     # MADDPG's at update_every 4, and 600 episodes. Measured (final return, random -19.7):

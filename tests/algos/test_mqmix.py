@@ -340,6 +340,7 @@ def test_runs_are_deterministic_on_discrete_moves() -> None:
     assert not np.array_equal(first.episodes["return"], other.episodes["return"])
 
 
+@pytest.mark.slow
 def test_learns_the_reduced_task() -> None:
     # FAST, 400 episodes (10,000 transitions, 2,250 gradient steps). Measured (final return;
     # the random policy on the 5 moves: -19.6): seeds 0-5 +6.1, +4.5, +9.5, -0.4, -3.7, +4.7, in

@@ -248,6 +248,7 @@ def test_runs_are_deterministic() -> None:
 
 
 # --- learning -----------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_learns_the_reduced_task() -> None:
     # The recipe's FAST settings with whole episodes: 8 episodes (200 transitions) per
     # minibatch, one gradient step every 6 transitions (a recurrent step costs several MADDPG

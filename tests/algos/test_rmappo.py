@@ -211,6 +211,7 @@ def test_runs_are_deterministic() -> None:
     assert not np.array_equal(first.episodes["return"], other.episodes["return"])
 
 
+@pytest.mark.slow
 def test_learns_the_reduced_task() -> None:
     # The default config, 800 episodes in batches of 16 (50 PPO updates of 10 epochs on chunks
     # of 10 steps). Measured (final return, random -19.7): seeds 0-5: +4.2, +8.3, +8.5, +6.3,

@@ -99,6 +99,7 @@ def _short_run(seed: int = 3) -> RunConfig:
     return short_run("rmatd3", seed, batch_size=4, update_every=8, learning_starts=200)
 
 
+@pytest.mark.slow
 def test_learns_the_reduced_task() -> None:
     # R-MADDPG's test settings (8 episodes per minibatch, a critic step every 6 transitions,
     # learning from 500 transitions, lrs 1e-3) with 400 episodes, as the actors step half as

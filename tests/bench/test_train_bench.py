@@ -62,6 +62,7 @@ def test_a_reference_policy_is_priced_without_gradient_steps():
     assert r.projected["env"] > 0 and r.projected["eval"] > 0
 
 
+@pytest.mark.slow
 def test_the_whole_paper_is_every_run_of_the_specs_with_paper_figures():
     timings = load_timings(SHIPPED)
     paper = paper_projection(timings, workers=2)

@@ -109,7 +109,6 @@ def test_the_matrix_ids_are_content_hashes(tiny_spec):
             ("learning_starts = 50", "learning_start = 50"),
             r"algo_overrides\.learning_start \(line \d+\): not a config field",
         ),
-        (("[scales.paper]\nepisodes = 100\nseeds = 1\n", ""), r"missing scale\(s\) \['paper'\]"),
         (('name = "tiny"', "name = tiny"), r"not valid TOML"),
         # strict types: no coercion (issue 14)
         (
@@ -406,3 +405,21 @@ def test_a_scale_whose_runs_would_train_nothing_is_an_error_naming_it(tmp_path):
     )
     spec = load_spec(str(_write(tmp_path, only_zero)))
     assert len(plan_runs(spec, "small")) == 2  # a reference policy trains nothing by design
+
+
+def test_a_spec_defines_only_the_scales_it_uses(tmp_path):
+    """A spec without the paper scale loads and plans its own; asked for another it names the
+    scales it has; a spec without any scale is refused."""
+
+    p = tmp_path / "mine.toml"
+    p.write_text(SPEC.replace("[scales.paper]\nepisodes = 100\nseeds = 1\n", ""))
+    spec = load_spec(str(p))
+    assert sorted(spec.scales) == ["small", "smoke"] and len(plan_runs(spec, "smoke")) == 4
+    with pytest.raises(SpecError, match=r"tiny: defines the scale\(s\) \['small', 'smoke'\], not"):
+        plan_runs(spec, "paper")
+    with pytest.raises(SpecError, match="unknown scale 'huge'"):
+        plan_runs(spec, "huge")
+    cut = SPEC.index("[scales.paper]")
+    p.write_text(SPEC[:cut] + "[scales]\n")
+    with pytest.raises(SpecError, match="no scale; a spec defines at least one of"):
+        load_spec(str(p))

@@ -170,6 +170,7 @@ def test_the_lock_list_tells_matched_differing_and_unrecorded_runs():
     assert _locks([]) == "-"
 
 
+@pytest.mark.slow
 def test_cli_report_writes_the_readme_claims_block(full_results, tmp_path):
     from ugvbench.report.build import readme_markers
 

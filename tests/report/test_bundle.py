@@ -70,6 +70,7 @@ def test_the_bundle_reads_as_the_store(store, bundle):
     assert {c[1] for c in claims} >= {"supported"}  # the claims are decided, not all missing
 
 
+@pytest.mark.slow
 def test_the_report_of_the_bundle_is_the_report_of_the_store(store, bundle, tmp_path):
     pages = []
     for root in (store, bundle):
@@ -197,6 +198,7 @@ def test_cli_export_and_report_of_the_bundle(store, tmp_path):
     assert r.exit_code == 2 and "updates.parquet: its content is not what" in r.output
 
 
+@pytest.mark.slow
 def test_windows_change_no_verdict_of_the_per_episode_tables(store):
     """The claims of the windowed tables (the report's) against those of every episode and
     gradient step: the same verdicts; a time to a level differs by less than a window."""
@@ -226,6 +228,7 @@ def _part(store: Path, to: Path, drop: dict[str, set[int] | None]) -> Path:
     return to
 
 
+@pytest.mark.slow
 def test_export_add_grows_a_bundle_into_the_export_of_both_stores(store, bundle, tmp_path):
     """Two sessions' stores, overlapping in seed 1: the first exported, the second added,
     make the bundle of one store holding both, byte for byte."""

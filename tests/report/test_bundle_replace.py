@@ -34,6 +34,7 @@ def _runs(bundle: Path) -> int:
     return len(part.runs)
 
 
+@pytest.mark.slow
 def test_an_export_killed_at_every_write_leaves_the_bundle_before_or_the_new(stores, tmp_path):
     one, two = stores
     out = tmp_path / "bundle"

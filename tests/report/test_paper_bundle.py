@@ -26,7 +26,13 @@ def test_the_version_1_bundle_is_committed():
     assert "results/paper-v1" in PRESENT
 
 
-@pytest.fixture(scope="module", params=PRESENT)
+#: the version-1 bundle's report (25 s) in the slow tier; the current bundle's in the fast one
+REPORTS = [
+    pytest.param(n, marks=pytest.mark.slow) if n == "results/paper-v1" else n for n in PRESENT
+]
+
+
+@pytest.fixture(scope="module", params=REPORTS)
 def made(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory):
     out = tmp_path_factory.mktemp("paper-report")
     return request.param, make_report(ROOT / request.param, out, formats=("png",), jobs=1)

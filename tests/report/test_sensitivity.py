@@ -1,5 +1,7 @@
 """reward-sensitivity: claims 1-3 in every reward setting, the flips, the figure."""
 
+import pytest
+
 from ugvbench.report.build import make_report, readme_block
 from ugvbench.report.results import load_results
 from ugvbench.report.sensitivity import (
@@ -18,6 +20,7 @@ NAMES = ["main-comparison", "reward-sensitivity"]
 LABELS = ["SPEC 5's weights", "w_comm 0.25", "w_comm 1", "w_dist 0.5", "w_dist 2"]
 
 
+@pytest.mark.slow
 def test_every_setting_is_checked_with_the_study_s_methods_and_seeds(write_results):
     write_results("main-comparison", ALL_TEN, seeds=5)
     root = write_results("reward-sensitivity", FOUR, seeds=3)
@@ -41,6 +44,7 @@ def test_every_setting_is_checked_with_the_study_s_methods_and_seeds(write_resul
     assert "claim 3 would then have none of its losers" in sentence
 
 
+@pytest.mark.slow
 def test_a_verdict_that_flips_is_said_in_the_summary_and_the_readme(write_results, tmp_path):
     best = {**ALL_TEN, "matd3": -20.0, "rmatd3": -20.0, "rmappo": -5.0}  # RMAPPO the best other
     write_results("main-comparison", best, seeds=3)
@@ -72,6 +76,7 @@ def test_a_verdict_that_flips_is_said_in_the_summary_and_the_readme(write_result
     assert "Claim 1's verdict flips" in readme_block(made, "results", "fig06.png")
 
 
+@pytest.mark.slow
 def test_missing_settings_are_columns_and_one_seed_keeps_nothing(write_results, tmp_path):
     write_results("main-comparison", ALL_TEN, seeds=3)
     root = write_results("reward-sensitivity", FOUR, seeds=3, budget=200, variants=["dist-half"])

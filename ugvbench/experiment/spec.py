@@ -150,11 +150,23 @@ class ExperimentSpec(BaseModel):
 
     @field_validator("scales")
     @classmethod
-    def _all_scales(cls, scales: dict[str, ScaleSpec]) -> dict[str, ScaleSpec]:
-        missing = [s for s in SCALES if s not in scales]
-        if missing:
-            raise ValueError(f"missing scale(s) {missing}; every spec needs {list(SCALES)}")
+    def _some_scales(cls, scales: dict[str, ScaleSpec]) -> dict[str, ScaleSpec]:
+        if not scales:
+            raise ValueError(f"no scale; a spec defines at least one of {list(SCALES)}")
         return scales
+
+    def scale(self, name: str) -> ScaleSpec:
+        """The scale ``name`` of this spec; a :class:`SpecError` naming the scales it defines
+        if it is not one of them (a spec defines only the scales it uses)."""
+        if name not in SCALES:
+            raise SpecError(f"--scale: unknown scale {name!r}; choose one of {list(SCALES)}")
+        if name not in self.scales:
+            raise SpecError(
+                f"{self.name}: defines the scale(s) {[s for s in SCALES if s in self.scales]}, "
+                f"not {name!r}; choose one of them with --scale, or add [scales.{name}] to the "
+                "spec"
+            )
+        return self.scales[name]  # type: ignore[index]
 
 
 @dataclass(frozen=True)
@@ -399,7 +411,7 @@ def ignored_overrides(spec: ExperimentSpec, scale: str) -> dict[str, list[str]]:
     and which therefore keep their own value (the reference policies, which do not train, left
     out)."""
     out: dict[str, list[str]] = {}
-    for key in spec.scales[scale].algo_overrides:  # type: ignore[index]
+    for key in spec.scale(scale).algo_overrides:
         lacking = [
             m
             for m in spec.algorithms
@@ -434,9 +446,7 @@ def plan_runs(
 ) -> list[PlannedRun]:
     """The run matrix of ``spec`` at ``scale``, with command-line overrides; its size is
     checked (:data:`MAX_RUNS`) before any run is built."""
-    if scale not in SCALES:
-        raise SpecError(f"--scale: unknown scale {scale!r}; choose one of {list(SCALES)}")
-    s = spec.scales[scale]  # type: ignore[index]
+    s = spec.scale(scale)
     if seeds is not None and not 1 <= seeds <= MAX_SEEDS:
         raise SpecError(f"--seeds: must lie in [1, {MAX_SEEDS:,}], got {seeds:,}")
     low, high = RUN_LIMITS["episodes"]
@@ -464,7 +474,7 @@ def plan_runs(
 def _iter_runs(
     spec: ExperimentSpec, scale: str, names: list[str], n_seeds: int, episodes: int | None
 ) -> Iterator[PlannedRun]:
-    s = spec.scales[scale]  # type: ignore[index]
+    s = spec.scale(scale)
     for variant in spec.variants:
         env = env_config(variant.scenario, variant.env)
         for name in names:

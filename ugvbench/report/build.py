@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 
 from ugvbench.experiment.run_files import atomic_write, check_writable
-from ugvbench.experiment.spec import experiment_names
 from ugvbench.experiment.store import reward_version
 from ugvbench.report.behaviour import behaviour
 from ugvbench.report.beyond import BEYOND_FIGURES, check_beyond, frozen_genome_check
@@ -35,13 +34,14 @@ from ugvbench.report.document import (
     Strong,
     Table,
 )
-from ugvbench.report.figures import FIGURES, MissingData
+from ugvbench.report.figures import FIGURES, FigureEntry, MissingData
 from ugvbench.report.radio_figures import FIG_RADIO_MAP, FIG_SITE_LAYOUT, write_radio_figures
 from ugvbench.report.results import (
     ExperimentResults,
     Results,
     check_results_root,
     load_results,
+    resolve_experiments,
     trains,
 )
 from ugvbench.report.scores import final_scores, intervals
@@ -54,6 +54,7 @@ from ugvbench.report.sensitivity import (
     robustness,
 )
 from ugvbench.report.stats import Interval
+from ugvbench.report.studies import generic, is_paper
 from ugvbench.report.style import check_formats, method_label, save_figure
 from ugvbench.report.validation import EXPERIMENT as VALIDATION
 from ugvbench.report.validation import REFERENCES, ValidationRow, spread_config, validation_rows
@@ -94,6 +95,8 @@ class ReportOutput:
     sensitivity: list[Robustness] = field(default_factory=list)
     #: the reward versions (SPEC 5) of the runs read, e.g. "2" or "1 (3 runs), 2 (5 runs)"
     reward_versions: str = "-"
+    #: per experiment the generic study reads (not one of the paper's), what it found
+    studies: dict[str, generic.GenericFindings] = field(default_factory=dict)
 
     def summary(self) -> str:
         """The verdict counts of the paper's claims, and any verdict that flips with the
@@ -463,10 +466,6 @@ def _references_blocks(results: Results) -> list[Paragraph | Bullets]:
     ]
 
 
-def _report_experiments(experiments: Sequence[str] | None) -> list[str]:
-    return list(experiments) if experiments else experiment_names()
-
-
 def make_report(
     results_dir: Path,
     out: Path,
@@ -479,7 +478,9 @@ def make_report(
 ) -> ReportOutput:
     """Write every figure, ``report.md`` and ``report.html`` into ``out``.
 
-    ``experiments``: by default every spec in ``experiments/``; ``scale``: by default the
+    ``experiments``: names or spec files (by default every spec in ``experiments/``); the
+    paper's experiments get the paper's sections and figures, any other the generic study's
+    (:mod:`ugvbench.report.studies.generic`); ``scale``: by default the
     largest scale stored per experiment; ``on_figure(stem)`` is called as each figure is
     done; ``jobs``: processes drawing figures (default: up to 2, the cores there are);
     ``verify``: hash every table read against its manifest (``--no-verify`` skips it). The
@@ -493,25 +494,72 @@ def make_report(
     out = Path(out)
     check_results_root(Path(results_dir))
     check_writable(out)
-    names = _report_experiments(experiments)
-    results = load_results(Path(results_dir), names, scale, verify=verify)
+    names, specs = resolve_experiments(experiments)
+    results = load_results(Path(results_dir), names, scale, verify=verify, specs=specs)
     report = ReportOutput(out=out, missing=results.missing())
     report.reward_versions = _reward_versions(
         [m for res in results.experiments.values() for m in res.manifests]
     )
+    paper = any(is_paper(n) for n in names)
+    own = [n for n in names if not is_paper(n) and results.get(n) is not None]
+    report.studies = {n: generic.findings(results.experiments[n]) for n in own}
 
     doc = Document()
-    doc.add(Heading("ugvbench report: GA-MADDPG and nine baselines, reproduced", 1))
-    doc.add(
-        Paragraph(
-            "Made by ugvbench report from stored results alone (no training). Figures are "
-            "named after the paper's figure numbers; extra- figures go beyond the paper."
+    if paper:
+        doc.add(Heading("ugvbench report: GA-MADDPG and nine baselines, reproduced", 1))
+        doc.add(
+            Paragraph(
+                "Made by ugvbench report from stored results alone (no training). Figures are "
+                "named after the paper's figure numbers; extra- figures go beyond the paper."
+            )
         )
-    )
+    else:
+        doc.add(Heading(f"ugvbench report: {', '.join(names)}", 1))
+        doc.add(
+            Paragraph(
+                "Made by ugvbench report from stored results alone (no training), by the "
+                "generic study of an experiment (docs/report.md)."
+            )
+        )
     doc.add(Heading("What this report was made from"), *_made_from(results))
     doc.add(Heading("Missing"))
     doc.add(Bullets(report.missing) if report.missing else Paragraph("Nothing is missing."))
 
+    if paper:
+        _paper_sections(doc, results, report)
+    for name, found in report.studies.items():
+        doc.add(Heading(f"Experiment {name}"), *generic.blocks(found))
+
+    doc.add(Heading("Figures"))
+    report.jobs = jobs if jobs is not None else min(2, os.cpu_count() or 1)
+    entries = [*(ALL_FIGURES if paper else [])]
+    entries += [e for n in own for e in generic.figure_entries(n)]
+    drawn = _draw_all(results, out, fmts, report.jobs, on_figure, entries, paper)
+    if paper:
+        for stem, title, caption in ENVIRONMENT_FIGURES:  # drawn by the first job
+            report.figures[stem] = [out / f"{stem}.{f}" for f in fmts]
+            doc.add(Heading(title, 3), _image(stem, title, caption, fmts))
+    for job in drawn:
+        if job.missing is not None:
+            report.missing_figures[job.stem] = job.missing
+            doc.add(Heading(job.title, 3), Paragraph(f"Not drawn: {job.missing}."))
+            continue
+        report.figures[job.stem] = job.paths
+        doc.add(Heading(job.title, 3), _image(job.stem, job.title, job.caption, fmts))
+
+    doc.add(Heading("Runs used"), _runs_table(results))
+    md = doc.to_markdown()
+    page = doc.to_html(out, "ugvbench report")
+    report.documents = [
+        atomic_write(out / "report.md", lambda p: p.write_text(md)),
+        atomic_write(out / "report.html", lambda p: p.write_text(page)),
+    ]
+    return report
+
+
+def _paper_sections(doc: Document, results: Results, report: ReportOutput) -> None:
+    """The paper's claims, the reference policies, what the policies do, the claims beyond
+    the paper and the validation: the report's sections for the paper's experiments."""
     report.claims = check_claims(results)
     report.sensitivity = robustness(results)
     doc.add(
@@ -536,29 +584,6 @@ def make_report(
     if validation is not None:
         doc.add(Heading("Validation on a public benchmark"), *_validation_blocks(validation))
 
-    doc.add(Heading("Figures"))
-    report.jobs = jobs if jobs is not None else min(2, os.cpu_count() or 1)
-    drawn = _draw_all(results, out, fmts, report.jobs, on_figure)
-    for stem, title, caption in ENVIRONMENT_FIGURES:  # drawn by the first job
-        report.figures[stem] = [out / f"{stem}.{f}" for f in fmts]
-        doc.add(Heading(title, 3), _image(stem, title, caption, fmts))
-    for job in drawn:
-        if job.missing is not None:
-            report.missing_figures[job.stem] = job.missing
-            doc.add(Heading(job.title, 3), Paragraph(f"Not drawn: {job.missing}."))
-            continue
-        report.figures[job.stem] = job.paths
-        doc.add(Heading(job.title, 3), _image(job.stem, job.title, job.caption, fmts))
-
-    doc.add(Heading("Runs used"), _runs_table(results))
-    md = doc.to_markdown()
-    page = doc.to_html(out, "ugvbench report")
-    report.documents = [
-        atomic_write(out / "report.md", lambda p: p.write_text(md)),
-        atomic_write(out / "report.html", lambda p: p.write_text(page)),
-    ]
-    return report
-
 
 @dataclass(frozen=True)
 class _Drawn:
@@ -576,13 +601,16 @@ _SHARED: dict[str, object] = {}
 
 
 def _job(index: int) -> _Drawn:
-    """Figure job ``index``: -1 the two environment figures, else ``ALL_FIGURES[index]``."""
+    """Figure job ``index``: -1 the two environment figures, else the report's ``index``-th
+    figure entry (:func:`_draw_all`)."""
     results, out, fmts = _SHARED["results"], _SHARED["out"], _SHARED["formats"]
+    entries = _SHARED["entries"]
     assert isinstance(results, Results) and isinstance(out, Path) and isinstance(fmts, tuple)
+    assert isinstance(entries, list)
     if index < 0:
         write_radio_figures(out, formats=fmts)
         return _Drawn("fig02-radio-map, fig04-site-layout", "environment figures")
-    entry = ALL_FIGURES[index]
+    entry = entries[index]
     try:
         drawing = entry.draw(results)
     except MissingData as err:
@@ -600,15 +628,18 @@ def _draw_all(
     fmts: tuple[str, ...],
     jobs: int,
     on_figure: Callable[[str], None] | None,
+    entries: Sequence[FigureEntry] = tuple(ALL_FIGURES),
+    environment: bool = True,
 ) -> list[_Drawn]:
-    """Every figure, the result figures in :data:`ALL_FIGURES` order (environment figures first).
+    """Every figure of ``entries`` in their order, the environment figures first where
+    ``environment``; ``on_figure(stem)`` as each is drawn (not for one that is not).
 
     Matplotlib renders on one core, so the figures are spread over ``jobs`` forked
     processes (they inherit the loaded results; each figure is a pure function of them, so
     the files do not depend on ``jobs``). Where fork is not available, they are drawn here.
     """
-    _SHARED.update(results=results, out=out, formats=fmts)
-    indices = [-1, *range(len(ALL_FIGURES))]
+    _SHARED.update(results=results, out=out, formats=fmts, entries=list(entries))
+    indices = [*([-1] if environment else []), *range(len(entries))]
     done: list[_Drawn] = []
     try:
         with ExitStack() as stack:
@@ -618,11 +649,11 @@ def _draw_all(
                 run = stack.enter_context(pool).map
             for d in run(_job, indices):  # in order, as each is done
                 done.append(d)
-                if on_figure is not None:
+                if on_figure is not None and d.missing is None:
                     on_figure(d.stem)
     finally:
         _SHARED.clear()
-    return done[1:]
+    return done[1:] if environment else done
 
 
 def _image(stem: str, title: str, caption: str, fmts: Sequence[str]) -> Image:

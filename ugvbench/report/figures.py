@@ -143,7 +143,9 @@ def reference_levels(res: ExperimentResults, scores: pd.DataFrame) -> dict[str, 
     }
 
 
-def _reference_lines(ax: Axes, levels: dict[str, float], vertical: bool = False) -> None:
+def reference_lines(ax: Axes, levels: dict[str, float], vertical: bool = False) -> None:
+    """The reference policies' ``levels`` as horizontal (or vertical) lines, in their colours
+    and line styles, labelled "(reference)"."""
     for m, level in levels.items():
         line = ax.axvline if vertical else ax.axhline
         line(
@@ -168,7 +170,7 @@ def _comparison(res: ExperimentResults, metric: str, title: str) -> Drawing:
             draw_band(
                 ax, c, method_colour(c.label, k), method_label(c.label), c.label == "ga-maddpg"
             )
-        _reference_lines(ax, levels)
+        reference_lines(ax, levels)
         ax.set_xlabel("episode")
         ax.set_ylabel(METRIC_LABELS[metric])
         ax.set_title(title)
@@ -578,7 +580,7 @@ def extra_final_performance(results: Results) -> Drawing:
             left, right = axes[k]
             names = sorted(row.intervals, key=lambda m: row.intervals[m].estimate)
             intervals_panel(left, row.intervals, names, label=row.tick)
-            _reference_lines(left, row.references, vertical=True)
+            reference_lines(left, row.references, vertical=True)
             left.set_xlabel(f"{row.xlabel} (IQM, 95% CI)")
             left.set_title(f"({panel_label(2 * k)}) {row.title}")
             rivals = [m for m in names if m in row.improvement]

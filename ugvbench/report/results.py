@@ -12,7 +12,8 @@ schema, an unreadable manifest or table of a complete run, or a table of foreign
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import os
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -46,6 +47,7 @@ __all__ = [
     "check_results_root",
     "load_results",
     "merged",
+    "resolve_experiments",
     "trains",
 ]
 
@@ -330,11 +332,16 @@ def windowed(tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
 
 
 def load_experiment(
-    root: Path, name: str, scale: str | None = None, verify: bool = True
+    root: Path,
+    name: str,
+    scale: str | None = None,
+    verify: bool = True,
+    spec: ExperimentSpec | None = None,
 ) -> ExperimentResults:
     """One experiment's complete runs at ``scale`` (by default the largest scale stored);
-    ``verify``: hash each table against its manifest (a bundle's files are always hashed)."""
-    spec = _expected(name, root)
+    ``verify``: hash each table against its manifest (a bundle's files are always hashed);
+    ``spec``: the experiment's spec (default: the one of its name, :func:`_expected`)."""
+    spec = spec if spec is not None else _expected(name, root)
     methods = list(spec.algorithms) if spec else []
     variants = [v.name for v in spec.variants] if spec else []
     envs = {v.name: dict(v.env) for v in spec.variants} if spec else {}
@@ -366,7 +373,7 @@ def load_experiment(
         expected_variants=variants,
         failed=loaded.failed,
         other_scales=loaded.other_scales,
-        expected_seeds=spec.scales[chosen].seeds if spec and chosen in SCALES else None,
+        expected_seeds=spec.scales[chosen].seeds if spec and chosen in spec.scales else None,
         superseded=loaded.superseded,
         variant_envs=envs,
         foreign=foreign,
@@ -427,14 +434,45 @@ def _from_store(
 
 
 def load_results(
-    root: Path, names: Sequence[str], scale: str | None = None, verify: bool = True
+    root: Path,
+    names: Sequence[str],
+    scale: str | None = None,
+    verify: bool = True,
+    specs: Mapping[str, ExperimentSpec] | None = None,
 ) -> Results:
     """The results of experiments ``names`` under ``root`` (see :func:`load_experiment`);
-    an experiment without a folder there is empty (:meth:`Results.get` gives None)."""
+    an experiment without a folder there is empty (:meth:`Results.get` gives None). ``specs``:
+    the specs of some of them by name (a spec file of one's own; the others by name)."""
     if scale is not None and scale not in SCALES:
         raise SpecError(f"--scale: unknown scale {scale!r}; choose one of {list(SCALES)}")
-    root = Path(root)
-    return Results(root, {n: load_experiment(root, n, scale, verify) for n in names})
+    root, specs = Path(root), specs or {}
+    return Results(root, {n: load_experiment(root, n, scale, verify, specs.get(n)) for n in names})
+
+
+def resolve_experiments(
+    experiments: Sequence[str] | None,
+) -> tuple[list[str], dict[str, ExperimentSpec]]:
+    """The names of ``experiments`` (default: every spec in ``experiments/``), each an
+    experiment name or a spec file's path (``.toml``, as ``run`` and ``plan`` take), and the
+    specs of those given as files, by name."""
+    if not experiments:
+        return experiment_names(), {}
+    names, specs = [], {}
+    for given in experiments:
+        if given.endswith(".toml") or "/" in given or os.sep in given:
+            spec = load_spec(given)
+            if spec.name in specs:
+                raise SpecError(f"{given}: a second spec named {spec.name!r}; give one of them")
+            specs[spec.name] = spec
+            names.append(spec.name)
+        elif valid_name(given):
+            names.append(given)
+        else:
+            raise SpecError(
+                f"{given!r}: not an experiment name or a spec file (.toml); choose from "
+                f"{experiment_names()} or give a spec's path"
+            )
+    return list(dict.fromkeys(names)), specs
 
 
 def check_results_root(root: Path) -> None:
