@@ -1,5 +1,7 @@
 """The command line lists only the commands that exist."""
 
+import re
+
 import pytest
 import typer
 from typer.testing import CliRunner
@@ -274,3 +276,12 @@ def test_plan_says_when_it_prices_other_agent_counts_unscaled(tmp_path):
     assert "estimates not scaled: runs of 7, 9 agents are priced as if they had main's" in said
     res = CliRunner().invoke(app, ["plan", "reward-sensitivity", "--scale", "paper", *results])
     assert res.exit_code == 0 and "estimates not scaled" not in _said(res)
+
+
+def test_version_and_plan_estimates_below_a_minute_in_seconds():
+    from ugvbench import __version__
+
+    r = CliRunner().invoke(app, ["--version"])
+    assert r.exit_code == 0 and r.output.strip() == f"ugvbench {__version__}"
+    r = CliRunner().invoke(app, ["plan", "main-comparison", "--scale", "smoke", "-a", "maddpg"])
+    assert r.exit_code == 0 and re.search(r"\d+\.\d s ", r.output) and "0.0 min" not in r.output

@@ -37,6 +37,28 @@ app = typer.Typer(
     add_completion=False,
     cls=_Commands,
 )
+
+
+def _version(show: bool) -> None:
+    if show:
+        from ugvbench import __version__
+
+        console.print(f"ugvbench {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
+) -> None:
+    """ugvbench: reproduce GA-MADDPG multi-UGV navigation under a variable cellular network."""
+
+
 render_app = typer.Typer(
     help="Draw figures of the environment (no training needed).", no_args_is_help=True
 )
@@ -107,6 +129,11 @@ def _short(path: object, keep: int = 120) -> str:
     """A path (or text) for a message: at most ``keep`` characters, the rest elided."""
     text = str(path)
     return text if len(text) <= keep else f"{text[: keep - 20]}...{text[-17:]}"
+
+
+def _duration(seconds: float) -> str:
+    """A CPU time for `plan`: seconds below a minute (a smoke run is not "0.0 min")."""
+    return f"{seconds:.1f} s" if seconds < 60 else f"{seconds / 60:.1f} min"
 
 
 def _check_paths(*named: tuple[str, Path | str | None]) -> None:
@@ -937,7 +964,7 @@ def plan(
                 f"{r.config.episodes:,}",
                 r.run_id,
                 status[r.run_id],
-                f"{est / 60:.1f} min" if est is not None else "-",
+                _duration(est) if est is not None else "-",
             )
     console.print(table)
     if len(runs) > PLAN_ROWS:
@@ -949,8 +976,8 @@ def plan(
         # the sweep's order, longest first (todo holds only runs with an estimate)
         seconds = sorted((estimates[r.run_id] or 0.0 for r in todo), reverse=True)
         summary += (
-            f"; still to run about {sum(seconds) / 60:.1f} CPU-minutes, "
-            f"{wall_seconds(seconds, n) / 60:.1f} minutes of wall time on {n} worker(s)"
+            f"; still to run about {_duration(sum(seconds))} of CPU time, "
+            f"{_duration(wall_seconds(seconds, n))} of wall time on {n} worker(s)"
         )
     if without:
         summary += f"; {without} run(s) without an estimate"
@@ -1305,6 +1332,14 @@ def export(
     replace: Annotated[
         bool, typer.Option(help="Replace the bundle at OUT whole with the store's runs.")
     ] = False,
+    fmt: Annotated[
+        str,
+        typer.Option(
+            "--format",
+            help="bundle (a folder for `report` and git) or marl-eval (one JSON file for "
+            "marl-eval's plots, from a store or a bundle).",
+        ),
+    ] = "bundle",
 ) -> None:
     """Write the results bundle of a store: what the report reads of it (the training tables in
     windows, evaluations, paths and manifests whole) and the runs' weights, small enough to
@@ -1317,9 +1352,14 @@ def export(
     from ugvbench.experiment.store import StoreError
     from ugvbench.report.export import export_bundle
 
+    if fmt not in ("bundle", "marl-eval"):
+        _fail(f"--format {fmt!r}: choose bundle or marl-eval")
     if out is None:
         _fail("--out: name the bundle's folder, e.g. --out results/new (export has no default)")
     _check_paths(("--results", results), ("--out", out))
+    if fmt == "marl-eval":
+        _export_marl_eval(results, out, experiments, scale, add or replace)
+        return
     try:
         made = export_bundle(results, out, experiments, scale, add=add, replace=replace)
     except (SpecError, StoreError, ValueError) as err:
@@ -1330,6 +1370,39 @@ def export(
         held = "each with its weights" if weights == runs else f"{weights} with their weights"
         console.print(f"{name}: {runs} runs at the {at} scale{new}, {held}")
     console.print(f"wrote {escape(str(made.path.parent))} ({made.bytes / 1e6:.1f} MB)")
+
+
+def _export_marl_eval(
+    results: Path, out: Path, experiments: list[str] | None, scale: str | None, merge: bool
+) -> None:
+    """`export --format marl-eval`: the results as marl-eval's JSON (ugvbench.report.marl_eval)."""
+    from ugvbench.experiment.run_files import check_writable
+    from ugvbench.experiment.spec import SpecError
+    from ugvbench.experiment.store import StoreError
+    from ugvbench.report.marl_eval import marl_eval_data, write_marl_eval
+    from ugvbench.report.results import check_results_root, load_results, resolve_experiments
+
+    if merge:
+        _fail("--add/--replace: only for a bundle; --format marl-eval writes one new file")
+    if out.suffix != ".json" or out.is_dir():
+        _fail(f"--out {_short(out)}: --format marl-eval writes a .json file; name one")
+    try:
+        check_results_root(results)
+        names, specs = resolve_experiments(experiments)
+        loaded = load_results(results, names, scale, specs=specs)
+        data = marl_eval_data(loaded)
+        if not data:
+            raise StoreError(f"{results}: no evaluation of {names} to export")
+        check_writable(out.parent)
+        write_marl_eval(out, data)
+    except (SpecError, StoreError, ValueError) as err:
+        _fail(err)
+    except OSError as err:
+        _fail(_os_message(err), 1)
+    for name, tasks in data.items():
+        runs = sum(len(r) for algos in tasks.values() for r in algos.values())
+        console.print(f"{escape(name)}: {runs} runs of {len(tasks)} task(s)", soft_wrap=True)
+    console.print(f"wrote {escape(str(out))} (marl-eval's raw-data JSON)", soft_wrap=True)
 
 
 @app.command()

@@ -79,3 +79,104 @@ def test_config_values_keep_their_declared_types():
     assert cfg.tau == 1.0 and isinstance(cfg.tau, float)  # an int where a float is declared
     assert cfg.tau_bounds == (1e-3, 1.0) and isinstance(cfg.tau_bounds[1], float)
     assert cfg.actor_lr_bounds == (1e-5, 1e-2)  # a TOML / JSON array where a tuple is
+
+
+PLUGIN = '''"""A method kept outside ugvbench: random actions scaled down."""
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from ugvbench.algos.random_policy import RandomPolicy
+from ugvbench.algos.registry import AlgorithmEntry
+
+
+@dataclass
+class HalfRandomConfig:
+    scale: float = 0.5
+
+
+class HalfRandom(RandomPolicy):
+    name: ClassVar[str] = "half-random"
+
+    def act(self, obs, explore):
+        return super().act(obs, explore) * self.config.scale
+
+
+ENTRY = AlgorithmEntry("half-random", "a test plugin", HalfRandom, HalfRandomConfig)
+'''
+
+
+def _plugin(folder, entry_points: str, module: str = PLUGIN):
+    """An installed package ``half_random`` (its dist-info on ``folder``) declaring
+    ``entry_points``, the documented way (docs/algorithms.md, "Adding a method")."""
+    folder.mkdir(exist_ok=True)
+    (folder / "half_random.py").write_text(module)
+    info = folder / "half_random-0.1.dist-info"
+    info.mkdir(exist_ok=True)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: half-random\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(entry_points)
+    return folder
+
+
+def test_a_method_outside_the_package_registers_by_its_entry_point(tmp_path, monkeypatch):
+    """A package declaring the entry point: its method is registered, trains and is swept (in
+    the sweep's worker processes too) and reported, and nothing in ugvbench was edited."""
+    import subprocess
+    import sys
+
+    folder = _plugin(tmp_path / "site", "[ugvbench.algorithms]\nhalf-random = half_random:ENTRY\n")
+    monkeypatch.syspath_prepend(str(folder))
+    monkeypatch.setattr(registry, "ALGORITHMS", dict(registry.ALGORITHMS))
+    assert registry.load_plugins() == ["half-random"] and registry.load_plugins() == []
+    assert registry.make_config("half-random", scale=0.25).scale == 0.25
+    spec = tmp_path / "mine.toml"
+    spec.write_text(
+        'name = "mine"\nalgorithms = ["half-random", "random"]\n[[variants]]\nname = "main"\n'
+        'scenario = "main"\n[scales.smoke]\nepisodes = 8\nseeds = 2\nnum_envs = 4\n'
+        "eval_every = 4\neval_episodes = 2\n"
+    )
+    env = {**__import__("os").environ, "PYTHONPATH": str(folder)}
+    cli = [sys.executable, "-c", "from ugvbench.cli import app; app()"]
+    res = tmp_path / "results"
+    done = subprocess.run(
+        [*cli, "run", str(spec), "--scale", "smoke", "--results", str(res), "--workers", "2"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "done: 4 completed" in done.stdout
+    report = subprocess.run(
+        [*cli, "report", str(spec), "--results", str(res), "--format", "png"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert report.returncode == 0, report.stdout + report.stderr
+    md = (res / "report" / "report.md").read_text()
+    assert "| half-random (reference) |" in md  # it trains nothing: a reference policy
+
+
+@pytest.mark.parametrize(
+    ("declared", "module", "why"),
+    [
+        ("maddpg = half_random:ENTRY", PLUGIN, "its entry is named 'half-random'"),
+        ("half-random = half_random:HalfRandom", PLUGIN, "names the class HalfRandom, not an"),
+        ("half-random = half_random:ENTRY", "raise ImportError('no torch')", "cannot be loaded"),
+        (
+            "half-random = half_random:ENTRY",
+            PLUGIN.replace('ClassVar[str] = "half-random"', 'ClassVar[str] = "other"'),
+            "its learner's name is 'other'",
+        ),
+    ],
+)
+def test_a_plugin_that_cannot_be_registered_is_named(tmp_path, monkeypatch, declared, module, why):
+    folder = _plugin(tmp_path / "site", f"[ugvbench.algorithms]\n{declared}\n", module)
+    monkeypatch.syspath_prepend(str(folder))
+    monkeypatch.setattr(registry, "ALGORITHMS", dict(registry.ALGORITHMS))
+    monkeypatch.delitem(__import__("sys").modules, "half_random", raising=False)
+    with pytest.raises(registry.PluginError, match=why) as err:
+        registry.load_plugins()
+    assert "of group ugvbench.algorithms" in str(err.value)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -188,7 +189,8 @@ def test_plan_prints_cpu_and_wall_time_and_where_the_timings_come_from(tmp_path:
     res = CliRunner().invoke(app, [*args, "--workers", "2"])
     assert res.exit_code == 0, res.output
     out = " ".join(res.output.split())
-    assert "CPU-minutes" in out and "minutes of wall time on 2 worker(s)" in out
+    said = r"still to run about [\d.]+ min of CPU time, [\d.]+ min of wall time on 2 worker"
+    assert re.search(said, out), out
     assert f"timings: {SHIPPED}" in out and "bench train --all --save" in out
 
 

@@ -72,6 +72,9 @@ def test_inconclusive_with_too_few_seeds_and_says_how_many(write_results):
     assert c[6].verdict is INC
     assert f"too few seeds: {MIN_SEEDS - 1}" in c[6].reason
     assert "would say supported" in c[6].reason  # the estimates alone order them as claimed
+    # and no part reads "supported" on those seeds either: each says what its estimates alone say
+    assert c[6].parts and all(p.verdict is INC for p in c[6].parts)
+    assert any(p.numbers.endswith("the estimates alone: supported") for p in c[6].parts)
 
 
 def test_missing_methods_and_experiments_make_claims_inconclusive(write_results):

@@ -1,11 +1,14 @@
 """Algorithm names (command line and specs) -> learner class and default config (BenchMARL's
 registry pattern): the paper's ten methods and the reference policies ``random``, ``zero`` and
-``scripted``. Adding a
-method is one entry here (see docs/algorithms.md, "Adding a method")."""
+``scripted``. Adding a method is one entry here, or, without editing the package, one entry
+point of the group ``ugvbench.algorithms`` in the package that holds it (:func:`load_plugins`;
+docs/algorithms.md, "Adding a method")."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+import re
+from dataclasses import dataclass, fields, is_dataclass
+from importlib.metadata import entry_points
 from typing import Any
 
 from ugvbench.algos.base import EnvSpec, Learner
@@ -38,16 +41,29 @@ from ugvbench.config_values import FieldError, check_dataclass_values
 
 __all__ = [
     "ALGORITHMS",
+    "PLUGIN_GROUP",
     "AlgorithmEntry",
+    "PluginError",
     "UnknownAlgorithmError",
     "get",
+    "load_plugins",
     "make_config",
     "make_learner",
 ]
 
+#: The entry-point group of methods kept outside the package: each entry point names an
+#: :class:`AlgorithmEntry` (``[project.entry-points."ugvbench.algorithms"]`` in its
+#: ``pyproject.toml``: ``my-method = "my_package.my_method:ENTRY"``).
+PLUGIN_GROUP = "ugvbench.algorithms"
+_NAME = re.compile(r"^[a-z0-9][a-z0-9-]{0,39}$")
+
 
 class UnknownAlgorithmError(ValueError):
     """An algorithm name that the project does not know."""
+
+
+class PluginError(ValueError):
+    """A method of the ``ugvbench.algorithms`` entry points that cannot be registered."""
 
 
 @dataclass(frozen=True)
@@ -113,6 +129,52 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
 }
 
 
+#: The methods of the package itself (a plugin may not replace one).
+BUILT_IN = frozenset(ALGORITHMS)
+
+
+def load_plugins() -> list[str]:
+    """Register the methods of the installed packages' ``ugvbench.algorithms`` entry points
+    (:data:`PLUGIN_GROUP`); the names registered now. Run when this module is imported, so a
+    sweep's workers, which import it, know the same methods. A plugin that does not load, or
+    whose entry is not a new method of a valid name with a :class:`Learner` and a dataclass
+    config, is a :class:`PluginError` naming its entry point."""
+    added = []
+    for ep in sorted(entry_points(group=PLUGIN_GROUP), key=lambda e: e.name):
+        where = f"entry point {ep.name!r} ({ep.value}) of group {PLUGIN_GROUP}"
+        try:
+            entry = ep.load()
+        except Exception as err:  # any import error of the plugin's code
+            raise PluginError(f"{where}: cannot be loaded ({type(err).__name__}: {err})") from None
+        why = _plugin_problem(entry, ep.name)
+        if why:
+            raise PluginError(f"{where}: {why}; fix or uninstall the package that declares it")
+        if ep.name in ALGORITHMS:
+            if ALGORITHMS[ep.name] is entry:
+                continue  # loaded before
+            raise PluginError(f"{where}: the name {ep.name!r} is taken by another method")
+        ALGORITHMS[ep.name] = entry
+        added.append(ep.name)
+    return added
+
+
+def _plugin_problem(entry: object, name: str) -> str:
+    if not isinstance(entry, AlgorithmEntry):
+        what = f"the class {entry.__name__}" if isinstance(entry, type) else type(entry).__name__
+        return f"names {what}, not an AlgorithmEntry (ugvbench.algos.registry)"
+    if entry.name != name or not _NAME.match(name):
+        return f"its entry is named {entry.name!r}; name both alike, a slug of [a-z0-9-]"
+    if name in BUILT_IN:
+        return f"{name!r} is a method of ugvbench itself"
+    if not (isinstance(entry.learner, type) and issubclass(entry.learner, Learner)):
+        return "its learner is not a subclass of ugvbench.algos.base.Learner"
+    if getattr(entry.learner, "name", None) != name:
+        return f"its learner's name is {getattr(entry.learner, 'name', None)!r}, not {name!r}"
+    if not (isinstance(entry.config, type) and is_dataclass(entry.config)):
+        return "its config is not a dataclass"
+    return ""
+
+
 def get(name: str) -> AlgorithmEntry:
     """The entry of ``name``; an unknown name raises with the allowed names."""
     if name not in ALGORITHMS:
@@ -143,3 +205,6 @@ def make_config(name: str, **overrides: Any) -> Any:
 def make_learner(name: str, spec: EnvSpec, seed: int, **overrides: Any) -> Learner:
     """A learner of method ``name`` for ``spec``."""
     return get(name).learner(spec, make_config(name, **overrides), seed)
+
+
+load_plugins()

@@ -478,6 +478,15 @@ def judge(claim: Claim, res: ExperimentResults | None) -> ClaimResult:
     if reasons and verdict is not Verdict.INCONCLUSIVE:
         reasons.append(f"the estimates alone would say {verdict}")
         verdict = Verdict.INCONCLUSIVE
+    if few:  # a part's verdict on too few seeds is no verdict either (its interval degenerates)
+        parts = [
+            p
+            if p.verdict is Verdict.INCONCLUSIVE
+            else Part(
+                p.what, Verdict.INCONCLUSIVE, f"{p.numbers}; the estimates alone: {p.verdict}"
+            )
+            for p in parts
+        ]
     if not parts and not reasons:
         reasons.append("nothing to compare")
     if not reasons:
