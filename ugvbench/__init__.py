@@ -24,12 +24,12 @@ if TYPE_CHECKING:
 def load_policy(run: str | Path, results: str | Path | None = None) -> LoadedPolicy:
     """A stored run's policy, to evaluate again (``policy.evaluate(scenario=...)``): ``run`` a
     ``train --out`` folder, or a run id of the store or bundle at ``results``
-    (:mod:`ugvbench.experiment.policy`, :func:`ugvbench.report.bundle.bundled_policy`).
+    (:mod:`ugvbench.experiment.policy`, :func:`ugvbench.evidence.bundle.bundled_policy`).
     Imported on first use: the command line starts without torch."""
     from ugvbench.experiment.store import is_bundle
 
     if results is not None and is_bundle(Path(results)):
-        from ugvbench.report.bundle import bundled_policy
+        from ugvbench.evidence.bundle import bundled_policy
 
         return bundled_policy(Path(results), str(run))
     from ugvbench.experiment.policy import load_policy as load

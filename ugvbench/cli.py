@@ -1046,9 +1046,9 @@ def run_(
     """Run an experiment's seeded sweep; resumes, skipping runs already stored (and, with
     --skip-bundled, those of a bundle: `export --add` adds the new ones to it), and resuming
     interrupted runs from their checkpoints."""
+    from ugvbench.evidence.bundle import bundled_run_ids
     from ugvbench.experiment.store import StoreError
     from ugvbench.experiment.sweep import run_sweep
-    from ugvbench.report.bundle import bundled_run_ids
 
     if workers is not None and not 1 <= workers <= MAX_WORKERS:
         raise typer.BadParameter(f"must lie in [1, {MAX_WORKERS:,}]", param_hint="--workers")
@@ -1103,8 +1103,8 @@ VerifyOpt = Annotated[
 
 def _bundle_status(root: Path) -> None:
     """What a bundle holds: its runs per experiment and method (every file hashed)."""
+    from ugvbench.evidence.bundle import read_bundle, read_bundle_experiment
     from ugvbench.experiment.store import StoreError
-    from ugvbench.report.bundle import read_bundle, read_bundle_experiment
 
     table = Table(title=f"results bundle {escape(str(root))} (ugvbench export)")
     for col in ("experiment", "scale", "algorithm", "runs", "failed", "last ended"):
@@ -1348,9 +1348,9 @@ def export(
     spread over machines whose stores do not last (`run --skip-bundled OUT`); with --replace,
     the bundle is the store's alone. Either way the bundle is replaced in one step: stopped at
     any moment, it is the bundle before or the new one."""
+    from ugvbench.evidence.export import export_bundle
     from ugvbench.experiment.spec import SpecError
     from ugvbench.experiment.store import StoreError
-    from ugvbench.report.export import export_bundle
 
     if fmt not in ("bundle", "marl-eval"):
         _fail(f"--format {fmt!r}: choose bundle or marl-eval")
@@ -1375,12 +1375,12 @@ def export(
 def _export_marl_eval(
     results: Path, out: Path, experiments: list[str] | None, scale: str | None, merge: bool
 ) -> None:
-    """`export --format marl-eval`: the results as marl-eval's JSON (ugvbench.report.marl_eval)."""
+    """`export --format marl-eval`: the results as marl-eval's JSON (evidence.marl_eval)."""
+    from ugvbench.evidence.marl_eval import marl_eval_data, write_marl_eval
+    from ugvbench.evidence.results import check_results_root, load_results, resolve_experiments
     from ugvbench.experiment.run_files import check_writable
     from ugvbench.experiment.spec import SpecError
     from ugvbench.experiment.store import StoreError
-    from ugvbench.report.marl_eval import marl_eval_data, write_marl_eval
-    from ugvbench.report.results import check_results_root, load_results, resolve_experiments
 
     if merge:
         _fail("--add/--replace: only for a bundle; --format marl-eval writes one new file")
@@ -1416,9 +1416,9 @@ def verify(
 ) -> None:
     """Check the bundle against runs made again: every run of RESULTS that the bundle holds
     (the same run id) must have the bundle's config and numbers (exit status 1 otherwise)."""
+    from ugvbench.evidence.verify import verify_bundle
     from ugvbench.experiment.spec import SpecError
     from ugvbench.experiment.store import StoreError
-    from ugvbench.report.verify import verify_bundle
 
     _check_paths(("BUNDLE", bundle), ("--results", results))
     try:

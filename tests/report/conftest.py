@@ -201,7 +201,7 @@ def write_synthetic(
 def write_store_and_bundle(root: Path, seeds: int) -> Path:
     """A store of main-comparison at ``root`` (MADDPG, ``seeds`` seeds) and its bundle beside
     it (``root.parent / "b"``): the inputs the command-line tests damage."""
-    from ugvbench.report.export import export_bundle
+    from ugvbench.evidence.export import export_bundle
 
     write_synthetic(root, "main-comparison", {"maddpg": 1.0}, seeds=seeds)
     export_bundle(root, root.parent / "b", ["main-comparison"])

@@ -5,10 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ugvbench.evidence.results import load_experiment
 from ugvbench.experiment.spec import load_spec, plan_runs
 from ugvbench.experiment.sweep import run_sweep
 from ugvbench.report.behaviour import behaviour
-from ugvbench.report.results import load_experiment
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -6,8 +6,8 @@ from pathlib import Path
 from typer.testing import CliRunner
 
 from ugvbench.cli import app
+from ugvbench.evidence.results import Results, load_results
 from ugvbench.report.beyond import check_beyond, extra_ga_ablation, frozen_genome_check
-from ugvbench.report.results import Results, load_results
 
 from .conftest import REFERENCES
 

@@ -2,6 +2,7 @@
 
 import pytest
 
+from ugvbench.evidence.results import load_results
 from ugvbench.report.claims import (
     MIN_SEEDS,
     Verdict,
@@ -11,7 +12,6 @@ from ugvbench.report.claims import (
     sign,
     within,
 )
-from ugvbench.report.results import load_results
 from ugvbench.report.stats import Interval
 
 from .conftest import ALL_TEN, FIVE

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from ugvbench.evidence.results import load_results
 from ugvbench.report.figures import (
     MissingData,
     extra_ga_hyperparameters,
@@ -10,7 +11,6 @@ from ugvbench.report.figures import (
     fig08_paths,
     fig11_mobile_vs_fixed,
 )
-from ugvbench.report.results import load_results
 
 
 def test_unasked_experiments_and_unusable_values(write_results, tmp_path):

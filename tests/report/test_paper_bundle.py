@@ -7,13 +7,13 @@ from pathlib import Path
 
 import pytest
 
-from ugvbench.report.build import ALL_FIGURES, FIG6, make_report, readme_block
-from ugvbench.report.bundle import (
+from ugvbench.evidence.bundle import (
     BUNDLE_FILE,
     experiment_files,
     read_bundle,
     read_bundle_experiment,
 )
+from ugvbench.report.build import ALL_FIGURES, FIG6, make_report, readme_block
 
 ROOT = Path(__file__).resolve().parents[2]
 #: the bundles, by the folder the README names; version 1 must be there, version 2 is made

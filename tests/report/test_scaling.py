@@ -2,8 +2,8 @@
 
 import numpy as np
 
+from ugvbench.evidence.results import load_results
 from ugvbench.report.beyond import check_beyond
-from ugvbench.report.results import load_results
 from ugvbench.report.scaling import extra_ugv_scaling, scaling_results, sizes
 
 PAIR = {"ga-maddpg": 20.0, "maddpg": 0.0}

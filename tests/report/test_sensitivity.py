@@ -2,8 +2,8 @@
 
 import pytest
 
+from ugvbench.evidence.results import load_results
 from ugvbench.report.build import make_report, readme_block
-from ugvbench.report.results import load_results
 from ugvbench.report.sensitivity import (
     baseline_gap,
     best_other,

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from ugvbench.env.pz_batch import load_scenario_module
+from ugvbench.evidence.results import load_experiment, load_results
 from ugvbench.report.figures import extra_validation_spread
-from ugvbench.report.results import load_experiment, load_results
 from ugvbench.report.validation import (
     EXPERIMENT,
     REFERENCES,

@@ -3,7 +3,7 @@
 ``load_policy(path)`` takes a ``train --out`` folder (``run.json`` and ``policy.pt``);
 ``load_policy(run_id, results=STORE)`` a run of a results store, found by its id in any of the
 store's experiments (every file checked against its manifest first). ``ugvbench.load_policy``
-also takes a results bundle as ``results`` (:func:`ugvbench.report.bundle.bundled_policy`).
+also takes a results bundle as ``results`` (:func:`ugvbench.evidence.bundle.bundled_policy`).
 The policy acts as it did in its run's evaluations (deterministic, no exploration)::
 
     policy = load_policy("runs/maddpg-0")

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from ugvbench.report.results import ExperimentResults
+from ugvbench.evidence.results import ExperimentResults
 from ugvbench.report.scores import final_scores, intervals
 from ugvbench.report.stats import Interval
 

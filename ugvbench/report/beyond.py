@@ -17,6 +17,8 @@ from dataclasses import fields
 from typing import Any
 
 from ugvbench.algos.registry import ALGORITHMS
+from ugvbench.evidence.results import ExperimentResults, Results
+from ugvbench.evidence.verify import compare_rows
 from ugvbench.experiment.store import LABELS
 from ugvbench.report.claims import (
     CheckResult,
@@ -41,12 +43,10 @@ from ugvbench.report.figures import (
     need,
     reference_levels,
 )
-from ugvbench.report.results import ExperimentResults, Results
 from ugvbench.report.scaling import SCALING_CLAIM, extra_ugv_scaling
 from ugvbench.report.scores import final_scores, intervals, window_scores
 from ugvbench.report.sensitivity import extra_reward_sensitivity
 from ugvbench.report.style import SERIES, method_colour, method_label, new_figure, style_context
-from ugvbench.report.verify import compare_rows
 
 __all__ = [
     "ABLATION",
@@ -195,7 +195,7 @@ def frozen_genome_check(results: Results) -> str | None:
     """The frozen genome is MADDPG (docs/algorithms.md, GA-MADDPG): each frozen-genome run of
     the ablation against main-comparison's MADDPG run of its seed, where both are stored at
     one scale with configs equal but for the method; equal when their evaluations and final
-    paths are equal in every column but the labels (:func:`~ugvbench.report.verify.compare_rows`)
+    paths are equal in every column but the labels (:func:`~ugvbench.evidence.verify.compare_rows`)
     and their policies' files have one sha256.
     ``None`` when no such pair is stored."""
     res, main = results.get(ABLATION), results.get("main-comparison")

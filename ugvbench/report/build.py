@@ -19,6 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ugvbench.evidence.results import (
+    ExperimentResults,
+    Results,
+    check_results_root,
+    load_results,
+    resolve_experiments,
+    trains,
+)
 from ugvbench.experiment.run_files import atomic_write, check_writable
 from ugvbench.experiment.store import reward_version
 from ugvbench.report.behaviour import behaviour
@@ -36,14 +44,6 @@ from ugvbench.report.document import (
 )
 from ugvbench.report.figures import FIGURES, FigureEntry, MissingData
 from ugvbench.report.radio_figures import FIG_RADIO_MAP, FIG_SITE_LAYOUT, write_radio_figures
-from ugvbench.report.results import (
-    ExperimentResults,
-    Results,
-    check_results_root,
-    load_results,
-    resolve_experiments,
-    trains,
-)
 from ugvbench.report.scores import final_scores, intervals
 from ugvbench.report.sensitivity import (
     SENSITIVITY,

@@ -26,8 +26,8 @@ from enum import StrEnum
 
 import pandas as pd
 
+from ugvbench.evidence.results import ExperimentResults, Results, trains
 from ugvbench.report.curves import smoothing_window
-from ugvbench.report.results import ExperimentResults, Results, trains
 from ugvbench.report.scores import (
     episodes_to_threshold,
     final_scores,

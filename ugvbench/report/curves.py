@@ -53,7 +53,7 @@ class Curve:
     runs: int
     window: int
     #: The x span of the trailing mean: ``window`` points times their spacing (episodes or
-    #: gradient steps where the table is in windows, :mod:`ugvbench.report.windows`).
+    #: gradient steps where the table is in windows, :mod:`ugvbench.evidence.windows`).
     span: int
 
 

@@ -1,6 +1,6 @@
 """The paper's result figures (Fig. 5-11) and two beyond it, one function per figure.
 
-Each function takes the loaded :class:`~ugvbench.report.results.Results` and returns a
+Each function takes the loaded :class:`~ugvbench.evidence.results.Results` and returns a
 :class:`Drawing` (the figure and its caption), or raises :class:`MissingData` saying what it
 lacks. Curves are the interquartile mean (IQM) across seeds of a trailing mean, with a shaded
 95% bootstrap band (:mod:`ugvbench.report.curves`); the caption states the window and seeds.
@@ -22,6 +22,7 @@ from matplotlib.patches import Rectangle
 
 from ugvbench.env.radio import RadioModel
 from ugvbench.env.render import sir_image_style
+from ugvbench.evidence.results import ExperimentResults, Results
 from ugvbench.report import validation
 from ugvbench.report.arena import (
     arena_axes,
@@ -33,7 +34,6 @@ from ugvbench.report.arena import (
 )
 from ugvbench.report.curves import Curve, curves
 from ugvbench.report.radio_figures import sir_grid
-from ugvbench.report.results import ExperimentResults, Results
 from ugvbench.report.scores import final_scores, intervals, min_max_normalised, window_scores
 from ugvbench.report.stats import (
     Interval,

@@ -18,9 +18,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ugvbench.evidence.results import ExperimentResults, Results, merged
 from ugvbench.report.claims import CheckResult, Claim, Part, Verdict, above, fmt_interval
 from ugvbench.report.figures import Drawing, MissingData, need
-from ugvbench.report.results import ExperimentResults, Results, merged
 from ugvbench.report.scores import final_scores, intervals
 from ugvbench.report.style import method_colour, method_label, new_figure, style_context
 

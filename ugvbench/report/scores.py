@@ -79,7 +79,7 @@ def episodes_to_threshold(
 ) -> pd.DataFrame:
     """Per run, the episode count at which the ``window``-episode trailing mean of ``metric``
     first reaches ``threshold`` (full windows only); ``reached`` is False (and the score the
-    budget) if never. On a windowed table (:mod:`ugvbench.report.windows`: a row per window of
+    budget) if never. On a windowed table (:mod:`ugvbench.evidence.windows`: a row per window of
     episodes, ``episode`` its last) the trailing mean spans ``window`` episodes' worth of rows
     and the count is the hit row's last episode."""
     rows = []

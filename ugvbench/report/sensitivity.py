@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ugvbench.env.config import REWARD_DEFAULTS, REWARD_VERSION
+from ugvbench.evidence.results import ExperimentResults, Results
 from ugvbench.report.claims import (
     CLAIM3_LOSERS,
     CLAIMS,
@@ -30,7 +31,6 @@ from ugvbench.report.claims import (
     judge,
 )
 from ugvbench.report.figures import Drawing, MissingData, intervals_panel, need
-from ugvbench.report.results import ExperimentResults, Results
 from ugvbench.report.scores import final_scores, intervals
 from ugvbench.report.stats import Interval
 from ugvbench.report.style import method_colour, method_label, new_figure, style_context

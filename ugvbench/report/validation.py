@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import pandas as pd
 
-from ugvbench.report.results import ExperimentResults
+from ugvbench.evidence.results import ExperimentResults
 from ugvbench.report.scores import best_scores, final_scores, intervals
 from ugvbench.report.spread import reference_team_return
 from ugvbench.report.stats import Interval

@@ -9,9 +9,9 @@ import pytest
 from typer.testing import CliRunner
 
 from ugvbench.cli import app
+from ugvbench.evidence.results import load_results
 from ugvbench.experiment.spec import experiment_names, load_spec
 from ugvbench.report.build import make_report
-from ugvbench.report.results import load_results
 from ugvbench.report.studies import PAPER_EXPERIMENTS, generic, is_paper
 
 from ..conftest import write_synthetic

@@ -27,6 +27,7 @@ from functools import partial
 import numpy as np
 import pandas as pd
 
+from ugvbench.evidence.results import ExperimentResults, Results
 from ugvbench.report.curves import Curve, learning_curve
 from ugvbench.report.document import Block, Paragraph, Table
 from ugvbench.report.figures import (
@@ -38,7 +39,6 @@ from ugvbench.report.figures import (
     need,
     reference_lines,
 )
-from ugvbench.report.results import ExperimentResults, Results
 from ugvbench.report.scores import final_scores
 from ugvbench.report.stats import (
     Interval,

@@ -10,16 +10,15 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
+from tests.report.conftest import ALL_TEN, FIVE, REFERENCES, write_synthetic
 from ugvbench.cli import app
+from ugvbench.evidence.bundle import BUNDLE_FILE, read_bundle, read_bundle_experiment
+from ugvbench.evidence.export import export_bundle
+from ugvbench.evidence.results import load_results
 from ugvbench.experiment.store import ExperimentStore, StoreError
 from ugvbench.report.build import make_report
-from ugvbench.report.bundle import BUNDLE_FILE, read_bundle, read_bundle_experiment
 from ugvbench.report.claims import check_claims
-from ugvbench.report.export import export_bundle
-from ugvbench.report.results import load_results
 from ugvbench.report.scores import final_scores
-
-from .conftest import ALL_TEN, FIVE, REFERENCES, write_synthetic
 
 EXPERIMENTS = ["main-comparison", "generalisation-1", "mobile-vs-fixed-bs"]
 #: Runs per seed of the synthetic store's main-comparison and generalisation-1.
@@ -283,7 +282,7 @@ def test_a_sweep_skips_the_runs_a_bundle_holds(tmp_path):
 
 
 def test_the_bundle_keeps_the_weights_of_the_runs_it_uses_and_no_other(store, bundle, tmp_path):
-    from ugvbench.report.bundle import read_bundle_policy
+    from ugvbench.evidence.bundle import read_bundle_policy
 
     part = read_bundle_experiment(bundle, "generalisation-1")
     assert part.held_policies == {m["run_id"] for m in part.runs}  # not the superseded run's

@@ -5,11 +5,10 @@ import re
 
 import pytest
 
+from tests.report.conftest import FIVE
+from ugvbench.evidence.results import load_results
 from ugvbench.experiment.spec import SpecError
 from ugvbench.experiment.store import SCHEMA_VERSION, StoreError
-from ugvbench.report.results import load_results
-
-from .conftest import FIVE
 
 
 def test_complete_runs_of_the_largest_scale_and_what_is_missing(write_results):

@@ -8,13 +8,13 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from tests.report.conftest import write_synthetic
 from ugvbench.cli import app
+from ugvbench.evidence.bundle import read_bundle, read_bundle_experiment
+from ugvbench.evidence.export import export_bundle
 from ugvbench.experiment.store import StoreError
-from ugvbench.report.bundle import read_bundle, read_bundle_experiment
-from ugvbench.report.export import export_bundle
 
 from ..killing import write_killed_at
-from .conftest import write_synthetic
 
 NAME = "mobile-vs-fixed-bs"
 

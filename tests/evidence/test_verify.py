@@ -8,16 +8,15 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from tests.report.conftest import write_synthetic
 from ugvbench.cli import app
+from ugvbench.evidence.bundle import read_bundle_experiment, write_bundle
+from ugvbench.evidence.export import export_bundle
+from ugvbench.evidence.verify import verify_bundle
+from ugvbench.evidence.windows import compensated_window_means
 from ugvbench.experiment.spec import load_spec, plan_runs
 from ugvbench.experiment.store import ExperimentStore
 from ugvbench.experiment.sweep import run_sweep
-from ugvbench.report.bundle import read_bundle_experiment, write_bundle
-from ugvbench.report.export import export_bundle
-from ugvbench.report.verify import verify_bundle
-from ugvbench.report.windows import compensated_window_means
-
-from .conftest import write_synthetic
 
 
 def test_a_real_run_made_again_reproduces_the_bundle_to_the_bit(tmp_path):
@@ -188,9 +187,9 @@ def test_a_bundle_rewritten_with_its_hashes_recomputed_does_not_verify(pair):
     with the store's run say so."""
     import json
 
+    from ugvbench.evidence.bundle import BUNDLE_FILE, _parquet
     from ugvbench.experiment.run_files import sha256_hex
     from ugvbench.experiment.store import manifest_digest
-    from ugvbench.report.bundle import BUNDLE_FILE, _parquet
 
     bundle, same, _ = pair
     part = read_bundle_experiment(bundle, "generalisation-2")

@@ -3,7 +3,7 @@
 A paper-scale store is about 4.4 MB a run (480 MB for the paper's 110 runs), nearly all of it
 per-episode and per-update rows. ``ugvbench export`` writes what the report loads of it (the
 runs it uses, one per seed, and those it lists as failed or superseded) with the training
-tables at the report's resolution (:mod:`ugvbench.report.windows`), and ``ugvbench report
+tables at the report's resolution (:mod:`ugvbench.evidence.windows`), and ``ugvbench report
 --results BUNDLE`` reads the bundle as it reads a store. Layout::
 
     <bundle>/bundle.json                  format, windows, ugvbench version, commit and lock
@@ -45,6 +45,7 @@ import pandas as pd
 import pyarrow as pa
 
 from ugvbench import __version__
+from ugvbench.evidence.windows import EPISODE_SPREADS, EPISODE_WINDOWS, ROWS, UPDATE_WINDOWS
 from ugvbench.experiment.run_files import (
     StoreError,
     atomic_write_bytes,
@@ -67,7 +68,6 @@ from ugvbench.experiment.store import (
 )
 from ugvbench.inputs import load_json
 from ugvbench.lockfile import lock_provenance
-from ugvbench.report.windows import EPISODE_SPREADS, EPISODE_WINDOWS, ROWS, UPDATE_WINDOWS
 
 if TYPE_CHECKING:
     from ugvbench.experiment.policy import LoadedPolicy

@@ -6,12 +6,11 @@ import json
 import pandas as pd
 from typer.testing import CliRunner
 
+from tests.report.conftest import FIVE, REFERENCES, write_synthetic
 from ugvbench.cli import app
-from ugvbench.report.export import export_bundle
-from ugvbench.report.marl_eval import METRICS
-from ugvbench.report.results import load_results
-
-from .conftest import FIVE, REFERENCES, write_synthetic
+from ugvbench.evidence.export import export_bundle
+from ugvbench.evidence.marl_eval import METRICS
+from ugvbench.evidence.results import load_results
 
 
 def _rows(data: dict) -> pd.DataFrame:

@@ -4,9 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ugvbench.experiment.store import TABLES, conform
-from ugvbench.report.scores import loss_change, window_scores
-from ugvbench.report.windows import (
+from ugvbench.evidence.windows import (
     EPISODE_SPREADS,
     ROWS,
     compensated_window_means,
@@ -15,6 +13,8 @@ from ugvbench.report.windows import (
     windowed_episodes,
     windowed_updates,
 )
+from ugvbench.experiment.store import TABLES, conform
+from ugvbench.report.scores import loss_change, window_scores
 
 
 def _episodes(run_id: str, n: int, seed: int = 0) -> pd.DataFrame:

@@ -26,7 +26,7 @@ listed in the notes.
 
 A bundle's first runs were reduced to windows in a table with other runs, where pandas summed
 a column by compensated summation if another run's column held a NaN
-(:mod:`ugvbench.report.windows`): an episodes column that differs is also compared with the
+(:mod:`ugvbench.evidence.windows`): an episodes column that differs is also compared with the
 compensated means of the new run's rows, exactly, and the check says which columns equal so.
 """
 
@@ -39,16 +39,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ugvbench.experiment.run_files import StoreError, sha256_hex
-from ugvbench.experiment.runner import WALL_COLUMNS
-from ugvbench.experiment.store import TABLES, ExperimentStore, with_reward_version
-from ugvbench.report.bundle import (
+from ugvbench.evidence.bundle import (
     bundle_columns,
     read_bundle,
     read_bundle_experiment,
     read_bundle_policy,
 )
-from ugvbench.report.windows import WINDOWED, compensated_window_means
+from ugvbench.evidence.windows import WINDOWED, compensated_window_means
+from ugvbench.experiment.run_files import StoreError, sha256_hex
+from ugvbench.experiment.runner import WALL_COLUMNS
+from ugvbench.experiment.store import TABLES, ExperimentStore, with_reward_version
 
 __all__ = [
     "HASHED",

@@ -1,4 +1,4 @@
-"""``ugvbench export``: a store's results as a bundle (:mod:`ugvbench.report.bundle`).
+"""``ugvbench export``: a store's results as a bundle (:mod:`ugvbench.evidence.bundle`).
 
 The bundle holds exactly what the report loads of the store: :func:`export_bundle` loads each
 experiment with the report's own loader (every table hashed against its manifest, one run per
@@ -15,10 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from ugvbench.experiment.run_files import StoreError, sha256_hex
-from ugvbench.experiment.spec import experiment_names
-from ugvbench.experiment.store import ExperimentStore, read_regular
-from ugvbench.report.bundle import (
+from ugvbench.evidence.bundle import (
     BUNDLE_FILE,
     BundleExperiment,
     experiment_files,
@@ -29,8 +26,11 @@ from ugvbench.report.bundle import (
     read_bundle_policy,
     write_bundle,
 )
-from ugvbench.report.results import check_results_root, load_results, one_per_seed
-from ugvbench.report.verify import differences
+from ugvbench.evidence.results import check_results_root, load_results, one_per_seed
+from ugvbench.evidence.verify import differences
+from ugvbench.experiment.run_files import StoreError, sha256_hex
+from ugvbench.experiment.spec import experiment_names
+from ugvbench.experiment.store import ExperimentStore, read_regular
 
 __all__ = ["ExportSummary", "add_runs", "bundle_policies", "export_bundle", "store_policies"]
 
@@ -61,7 +61,7 @@ def export_bundle(
     experiment). ``out`` may be a bundle already only with ``add`` (it keeps all it holds and
     the store's runs are added to it: :func:`add_runs`) or ``replace`` (it is replaced whole,
     the experiments it held that are not exported now removed); either way in one step
-    (:func:`~ugvbench.report.bundle.write_bundle`). It may not be a store or another folder."""
+    (:func:`~ugvbench.evidence.bundle.write_bundle`). It may not be a store or another folder."""
     results, out = Path(results), Path(out)
     if is_bundle(results):
         raise StoreError(f"{results}: a bundle already; export reads a store of `ugvbench run`")

@@ -25,8 +25,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+from ugvbench.evidence.results import ExperimentResults, Results
 from ugvbench.experiment.run_files import atomic_write
-from ugvbench.report.results import ExperimentResults, Results
 
 __all__ = ["METRICS", "marl_eval_data", "write_marl_eval"]
 

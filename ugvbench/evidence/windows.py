@@ -19,7 +19,7 @@ many otherwise, the last one shorter) and keep one row per window (and agent):
 A run of at most that many rows keeps one row per window of one, its values unchanged. The
 report reduces a full store with these functions and ``ugvbench export`` writes what they give,
 so a report of the bundle and one of the store are made from the same numbers
-(:mod:`ugvbench.report.bundle`).
+(:mod:`ugvbench.evidence.bundle`).
 
 Each run is reduced on its own, so that its windows are a function of its rows alone, as its
 rows are of its spec and seed. Reduced in one table with other runs, they were not to the last

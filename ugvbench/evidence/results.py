@@ -3,8 +3,8 @@
 The report reads the Parquet store only (it never trains, nor loads a learner): for each
 experiment the complete runs of one scale, their four tables, their manifests (versions,
 hosts, seeds) and what the experiment's spec expected but the folder lacks. The training
-tables are read at the report's resolution (:mod:`ugvbench.report.windows`: about 500 windows
-per run), and a bundle (:mod:`ugvbench.report.bundle`, what ``ugvbench export`` writes of a
+tables are read at the report's resolution (:mod:`ugvbench.evidence.windows`: about 500 windows
+per run), and a bundle (:mod:`ugvbench.evidence.bundle`, what ``ugvbench export`` writes of a
 store) reads as the store it was exported from. A folder of another
 schema, an unreadable manifest or table of a complete run, or a table of foreign columns is a
 :class:`~ugvbench.experiment.store.StoreError` that names the file.
@@ -23,6 +23,13 @@ import pandas as pd
 from ugvbench.algos import registry
 from ugvbench.config_values import as_tuples
 from ugvbench.env import CommNavConfig
+from ugvbench.evidence.bundle import (
+    BundleExperiment,
+    is_bundle,
+    read_bundle,
+    read_bundle_experiment,
+)
+from ugvbench.evidence.windows import WINDOWED
 from ugvbench.experiment.identity import spec_mismatch
 from ugvbench.experiment.spec import (
     SCALES,
@@ -33,13 +40,6 @@ from ugvbench.experiment.spec import (
     valid_name,
 )
 from ugvbench.experiment.store import TABLES, ExperimentStore, StoreError, reward_version
-from ugvbench.report.bundle import (
-    BundleExperiment,
-    is_bundle,
-    read_bundle,
-    read_bundle_experiment,
-)
-from ugvbench.report.windows import WINDOWED
 
 __all__ = [
     "ExperimentResults",
