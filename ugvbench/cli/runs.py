@@ -1,0 +1,431 @@
+"""Experiments: ``list``, ``probe``, ``plan``, ``run`` (sweeps) and ``status``."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+import typer.core
+from rich.markup import escape
+from rich.table import Table
+
+from ugvbench.cli.common import (
+    DEFAULT_CHECKPOINT_EVERY,
+    AlgosOpt,
+    CheckpointEveryOpt,
+    EnvOpt,
+    EpisodesOpt,
+    ResultsOpt,
+    ScaleOpt,
+    SeedsOpt,
+    TensorBoardOpt,
+    TimingsOpt,
+    VerifyOpt,
+    app,
+    check_folder_option,
+    check_paths,
+    console,
+    duration,
+    fail,
+    parse_assignments,
+)
+
+
+def planned(
+    experiment: str,
+    scale: str,
+    seeds: int | None,
+    algorithms: list[str] | None,
+    episodes: int | None,
+) -> tuple[Any, list[Any]]:
+    """The validated spec and its run matrix, or a clear error (exit code 2)."""
+    from ugvbench.experiment.spec import SpecError, load_spec, plan_runs
+
+    check_paths(("EXPERIMENT", experiment))
+    try:
+        spec = load_spec(experiment)
+        return spec, plan_runs(spec, scale, seeds=seeds, algorithms=algorithms, episodes=episodes)
+    except SpecError as err:
+        fail(err)
+
+
+@app.command("list")
+def list_() -> None:
+    """The experiments, algorithms and scenarios there are."""
+    from ugvbench.algos import registry
+    from ugvbench.env import SCENARIOS
+    from ugvbench.experiment.spec import experiment_names, load_spec
+
+    table = Table(title="experiments")
+    for col in ("name", "paper figures", "algorithms", "variants"):
+        table.add_column(col)
+    for name in experiment_names():
+        spec = load_spec(name)
+        table.add_row(
+            name,
+            ", ".join(spec.paper_figures),
+            str(len(spec.algorithms)),
+            ", ".join(v.name for v in spec.variants),
+        )
+    console.print(table)
+    algos = Table(title="algorithms")
+    for col in ("name", "reference"):
+        algos.add_column(col)
+    for name, entry in registry.ALGORITHMS.items():
+        algos.add_row(name, entry.reference)
+    console.print(algos)
+    console.print("scenarios: " + ", ".join(SCENARIOS))
+
+
+@app.command()
+def probe(
+    scenario: Annotated[
+        list[str], typer.Option(help="Scenario (repeat; default: all three of the paper).")
+    ] = [],  # noqa: B006 - typer reads the default
+    env: EnvOpt = [],  # noqa: B006
+    episodes: Annotated[int, typer.Option(help="Evaluation episodes per policy.")] = 64,
+    seed: Annotated[
+        int, typer.Option(help="Seed of the episodes (every policy meets the same).")
+    ] = 0,
+    markdown: Annotated[bool, typer.Option(help="Print Markdown tables (for the docs).")] = False,
+) -> None:
+    """Does the reward pose the task? The reference policies scored on the same episodes, and
+    the margin between the weakest navigator and the strongest policy that does not navigate
+    (SPEC 5; --env reward_version=1 for the first bundle's reward)."""
+    from ugvbench.env import SCENARIOS, ConfigError, scenario_config
+    from ugvbench.experiment.probe import probe_table, separation
+
+    names = scenario or list(SCENARIOS)
+    overrides = parse_assignments(env, "--env")
+    if not 2 <= episodes <= 4096:
+        fail(f"--episodes: must lie in [2, 4,096], got {episodes:,}")
+    try:
+        for name in names:
+            scenario_config(name, **overrides)
+    except ConfigError as err:
+        fail(f"--{err}" if str(err).startswith("scenario:") else f"--env {err}")
+    with console.status(f"evaluating the reference policies on {episodes} episodes"):
+        table = probe_table(names, overrides, episodes, seed)
+    gaps = separation(table)
+    version = scenario_config(names[0], **overrides).reward_version
+    if markdown:
+        console.print(_probe_markdown(table, gaps), soft_wrap=True, markup=False)
+        return
+    out = Table(title=f"reference policies, reward version {version}, {episodes} episodes")
+    for col in ("scenario", "policy", "return [95% CI]", "comm", "targets", "final dist", "SIR dB"):
+        out.add_column(col)
+    for r in table.itertuples():
+        out.add_row(
+            r.scenario,
+            r.policy,
+            f"{r._4:.1f} [{r.return_low:.1f}, {r.return_high:.1f}]",
+            f"{r.comm_return:.1f}",
+            f"{r.targets_covered:.2f}",
+            f"{r.final_distance:.2f}",
+            f"{r.mean_sir_db:.1f}",
+        )
+    console.print(out)
+    for g in gaps.itertuples():
+        verdict = "separated" if g.margin > 0 else "[red]NOT separated[/]"
+        console.print(
+            f"{g.scenario}: weakest navigator {g.navigator} (low {g.navigator_low:.1f}) against "
+            f"{g.best_other} (high {g.other_high:.1f}): margin {g.margin:+.1f}, {verdict}"
+        )
+
+
+def _probe_markdown(table: Any, gaps: Any) -> str:
+    """The probe's tables in Markdown (docs/environment.md's calibration)."""
+    lines = [
+        "| scenario | policy | return [95% CI] | comm return | targets covered | final distance "
+        "| mean SIR (dB) | collisions | BS steps outside |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in table.to_dict("records"):
+        lines.append(
+            f"| {r['scenario']} | {r['policy']} | {r['return']:.1f} [{r['return_low']:.1f}, "
+            f"{r['return_high']:.1f}] | {r['comm_return']:.1f} | {r['targets_covered']:.2f} | "
+            f"{r['final_distance']:.2f} | {r['mean_sir_db']:.1f} | {r['collisions']:.1f} | "
+            f"{r['bs_outside']:.1f} |"
+        )
+    lines += ["", "| scenario | weakest navigator (low) | strongest other (high) | margin |"]
+    lines.append("| --- | --- | --- | --- |")
+    for g in gaps.to_dict("records"):
+        lines.append(
+            f"| {g['scenario']} | {g['navigator']} ({g['navigator_low']:.1f}) | "
+            f"{g['best_other']} ({g['other_high']:.1f}) | {g['margin']:+.1f} |"
+        )
+    return "\n".join(lines)
+
+
+#: Rows of the run matrix that ``plan`` prints (the totals count every run).
+PLAN_ROWS = 200
+#: The most workers (parallel runs, cores) that ``plan``, ``run`` and ``bench train`` take.
+MAX_WORKERS = 4096
+
+
+@app.command()
+def plan(
+    experiment: Annotated[str, typer.Argument(help="A spec name in experiments/ or a TOML path.")],
+    scale: ScaleOpt = "small",
+    seeds: SeedsOpt = None,
+    algorithms: AlgosOpt = None,
+    episodes: EpisodesOpt = None,
+    results: ResultsOpt = Path("results"),
+    workers: Annotated[
+        int | None, typer.Option(help="Parallel runs to price the wall time for (default: cores).")
+    ] = None,
+    timings: TimingsOpt = None,
+) -> None:
+    """The run matrix, what is already stored, and the estimated CPU and wall time
+    (computed by :func:`ugvbench.experiment.planning.make_plan`)."""
+    from ugvbench.experiment.cost import CALIBRATION_SCENARIO, TimingsError, load_timings
+    from ugvbench.experiment.planning import make_plan
+    from ugvbench.experiment.store import ExperimentStore, StoreError
+
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise typer.BadParameter(f"must lie in [1, {MAX_WORKERS:,}]", param_hint="--workers")
+    check_paths(("--results", results), ("--timings", timings))
+    spec, runs = planned(experiment, scale, seeds, algorithms, episodes)
+    store = ExperimentStore(results, spec.name)
+    try:
+        store.check_schema()
+        loaded = load_timings(timings)
+    except (StoreError, TimingsError) as err:
+        fail(err)
+    plan = make_plan(spec, scale, runs, store, loaded, workers or os.cpu_count() or 1)
+    table = Table(title=f"{spec.name} at {scale} scale")
+    for col in ("variant", "algorithm", "seed", "episodes", "run id", "status", "est. CPU"):
+        table.add_column(col)
+    for row in plan.rows[:PLAN_ROWS]:
+        r = row.run
+        est = duration(row.seconds) if row.seconds is not None else "-"
+        table.add_row(
+            r.variant, r.algorithm, str(r.seed), f"{r.config.episodes:,}", r.run_id, row.status, est
+        )
+    console.print(table)
+    if len(plan.rows) > PLAN_ROWS:
+        console.print(f"(the first {PLAN_ROWS} of {len(plan.rows):,} runs shown)")
+    summary = f"{len(plan.rows)} runs: {plan.complete} complete"
+    if plan.without_estimate < len(plan.rows):
+        summary += (
+            f"; still to run about {duration(plan.cpu_seconds)} of CPU time, "
+            f"{duration(plan.wall_seconds)} of wall time on {plan.workers} worker(s)"
+        )
+    if plan.without_estimate:
+        summary += f"; {plan.without_estimate} run(s) without an estimate"
+    console.print(summary, soft_wrap=True)
+    for source in plan.sources:
+        where = f"measured on {source.machine or 'an unnamed machine'}"
+        shipped = (
+            " (shipped with ugvbench; calibrate this machine with "
+            "`ugvbench bench train --all --save`)"
+            if source.shipped
+            else ""
+        )
+        console.print(f"timings: {escape(f'{source.path}, {where}')}{shipped}", soft_wrap=True)
+    if plan.unpriced_agents and plan.without_estimate < len(plan.rows):
+        console.print(
+            f"[yellow]estimates not scaled[/]: runs of "
+            f"{', '.join(map(str, plan.unpriced_agents))} agents are priced as if they had "
+            f"{CALIBRATION_SCENARIO}'s (where the timings are measured): low for more agents "
+            "(8 UGVs took 3-4x main's update time at the small scale), high for fewer",
+            soft_wrap=True,
+        )
+    for key, lacking in plan.ignored.items():
+        console.print(
+            f"[yellow]override not applied[/]: algo_overrides.{key} is no setting of "
+            f"{', '.join(lacking)} (they keep their own value)"
+        )
+    if plan.other_envs:
+        console.print(
+            f"[yellow]no estimate[/] for {', '.join(plan.other_envs)}: the timings are "
+            "measured on CommNav's main"
+        )
+    if plan.unmeasured:
+        names = " ".join(f"-a {m}" for m in plan.unmeasured)
+        console.print(
+            f"[yellow]not measured[/]: {', '.join(plan.unmeasured)}; estimate them with "
+            f"`ugvbench bench train {names} --save`"
+        )
+
+
+@app.command("run")
+def run_(
+    experiment: Annotated[str, typer.Argument(help="A spec name in experiments/ or a TOML path.")],
+    scale: ScaleOpt = "small",
+    seeds: SeedsOpt = None,
+    algorithms: AlgosOpt = None,
+    episodes: EpisodesOpt = None,
+    results: ResultsOpt = Path("results"),
+    workers: Annotated[int | None, typer.Option(help="Parallel runs (default: cores).")] = None,
+    force: Annotated[bool, typer.Option(help="Rerun even the runs already stored.")] = False,
+    backend: Annotated[str, typer.Option(help="local (process pool) or ray.")] = "local",
+    ray_address: Annotated[
+        str | None, typer.Option(help="Ray cluster HOST:PORT (default: start a local Ray).")
+    ] = None,
+    skip_bundled: Annotated[
+        Path | None,
+        typer.Option(help="Skip the runs this bundle holds (e.g. results/paper), too."),
+    ] = None,
+    checkpoint_every: CheckpointEveryOpt = DEFAULT_CHECKPOINT_EVERY,
+    tensorboard: TensorBoardOpt = None,
+) -> None:
+    """Run an experiment's seeded sweep; resumes, skipping runs already stored (and, with
+    --skip-bundled, those of a bundle: `export --add` adds the new ones to it), and resuming
+    interrupted runs from their checkpoints."""
+    from ugvbench.evidence.bundle import bundled_run_ids
+    from ugvbench.experiment.store import StoreError
+    from ugvbench.experiment.sweep import run_sweep
+
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise typer.BadParameter(f"must lie in [1, {MAX_WORKERS:,}]", param_hint="--workers")
+    check_paths(("--results", results), ("--skip-bundled", skip_bundled))
+    check_folder_option("--results", results)
+    if tensorboard is not None:
+        check_paths(("--tensorboard", tensorboard))
+        check_folder_option("--tensorboard", tensorboard)
+    spec, runs = planned(experiment, scale, seeds, algorithms, episodes)
+    if skip_bundled is not None:
+        try:
+            held = bundled_run_ids(skip_bundled, spec.name)
+        except StoreError as err:
+            fail(err)
+        console.print(
+            f"{sum(r.run_id in held for r in runs)} of {len(runs)} run(s) held by the bundle "
+            f"{escape(str(skip_bundled))}: skipped"
+        )
+        runs = [r for r in runs if r.run_id not in held]
+    try:
+        report = run_sweep(
+            runs,
+            results,
+            workers=workers,
+            force=force,
+            console=console,
+            backend=backend,
+            ray_address=ray_address,
+            checkpoint_every=checkpoint_every,
+            tensorboard=tensorboard,
+        )
+    except (StoreError, ValueError, RuntimeError) as err:
+        fail(err)
+    except KeyboardInterrupt:
+        console.print(
+            "[yellow]interrupted[/]: finished runs are stored, running ones checkpointed in "
+            f"{escape(str(results / spec.name / 'running'))}; run again to resume them"
+        )
+        raise typer.Exit(130) from None
+    if report.failed:
+        raise typer.Exit(1)
+
+
+def _bundle_status(root: Path) -> None:
+    """What a bundle holds: its runs per experiment and method (every file hashed)."""
+    from ugvbench.evidence.bundle import read_bundle, read_bundle_experiment
+    from ugvbench.experiment.store import StoreError
+
+    table = Table(title=f"results bundle {escape(str(root))} (ugvbench export)")
+    for col in ("experiment", "scale", "algorithm", "runs", "failed", "last ended"):
+        table.add_column(col)
+    try:
+        for name in sorted(read_bundle(root)["experiments"]):
+            part = read_bundle_experiment(root, name)
+            assert part is not None  # listed in the bundle file
+            for algo in sorted({m["algorithm"] for m in part.runs + part.failed}):
+                ms = [m for m in part.runs if m["algorithm"] == algo]
+                failed = sum(m["algorithm"] == algo for m in part.failed)
+                ended = max((str(m.get("ended", "")) for m in ms), default="")[:19]
+                row = [name, str(part.scale), escape(algo), str(len(ms)), str(failed), ended]
+                table.add_row(*row)
+    except (StoreError, OSError) as err:
+        fail(err)
+    console.print(table)
+
+
+def _running_notes(store: Any) -> list[str]:
+    """The runs training in a store's folder now, or interrupted there: their checkpoints."""
+    from ugvbench.experiment.checkpoint import CheckpointError, read_manifest
+
+    notes = []
+    for run_id in store.running_ids():
+        try:
+            meta = read_manifest(store.running_dir(run_id))
+        except CheckpointError as err:
+            notes.append(f"{store.experiment}: running or interrupted, {err}")
+            continue
+        if meta is None:
+            notes.append(f"{store.experiment}: {run_id} is training (no checkpoint yet)")
+            continue
+        c = meta["config"]
+        notes.append(
+            f"{store.experiment}: {c.get('algorithm')} seed {c.get('seed')} ({run_id}) is "
+            f"training or was interrupted: checkpoint at episode {meta['episodes']:,} of "
+            f"{c.get('episodes', 0):,}; `ugvbench run` resumes it there"
+        )
+    return notes
+
+
+@app.command()
+def status(results: ResultsOpt = Path("results"), verify: VerifyOpt = True) -> None:
+    """What the results store holds: runs per experiment and method, and their states (each
+    file checked against the content hash its manifest records)."""
+    from ugvbench.experiment.spec import valid_name
+    from ugvbench.experiment.store import ExperimentStore, StoreError, is_bundle
+
+    check_paths(("--results", results))
+    if not results.exists():
+        console.print(f"{escape(str(results))}: no results yet", soft_wrap=True)
+        return
+    if not results.is_dir():
+        fail(f"{results}: not a folder; --results names the folder of the results")
+    if is_bundle(results):
+        _bundle_status(results)
+        return
+    table = Table(title=f"results in {escape(str(results))}")
+    for col in ("experiment", "algorithm", "complete", "failed", "not valid", "last ended"):
+        table.add_column(col)
+    notes: list[str] = []
+    try:
+        folders = sorted(p for p in results.iterdir() if p.is_dir())
+    except OSError as err:
+        fail(f"{results}: cannot read the folder ({err.strerror or err})")
+    for exp_dir in folders:
+        if (exp_dir / "report.md").exists() and not (exp_dir / "store.json").exists():
+            continue  # `ugvbench report`'s own folder
+        if is_bundle(exp_dir):
+            notes.append(f"{exp_dir}: a results bundle (`ugvbench status --results {exp_dir}`)")
+            continue
+        if not valid_name(exp_dir.name) or not (exp_dir / "store.json").is_file():
+            notes.append(f"skipped {exp_dir}: not a results folder of ugvbench (no store.json)")
+            continue
+        store = ExperimentStore(results, exp_dir.name)
+        try:
+            store.check_schema()
+            manifests = store.manifests()
+        except (StoreError, OSError) as err:
+            notes.append(f"skipped {exp_dir}: {err}")
+            continue
+        notes += [f"skipped {p}: {why}" for p, why in store.skipped.items()]
+        notes += _running_notes(store)
+        by_algo: dict[str, list[dict[str, Any]]] = {}
+        for m in manifests:
+            by_algo.setdefault(str(m["algorithm"]), []).append(m)
+        for algo, ms in sorted(by_algo.items()):
+            states = [store.check(m["run_id"], verify) for m in ms]
+            invalid = [s for s in states if s.status in ("partial", "changed")]
+            notes += [f"{exp_dir.name}: {s.status}: {s.reason}" for s in invalid]
+            table.add_row(
+                exp_dir.name,
+                escape(algo),
+                str(sum(s.status == "complete" for s in states)),
+                str(sum(s.status == "failed" for s in states)),
+                str(len(invalid)),
+                max(str(m.get("ended", "")) for m in ms)[:19],
+            )
+    console.print(table)
+    for line in notes:
+        console.print(f"[yellow]{escape(line)}[/]", soft_wrap=True)
+    if any(": changed: " in n or ": partial: " in n for n in notes):
+        console.print("`ugvbench run` reruns the runs that are not valid")
