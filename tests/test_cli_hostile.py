@@ -638,6 +638,7 @@ def test_report_on_a_full_disk_is_one_line(world, monkeypatch):
     assert "no space left on" in said(res) and "fig02-radio-map.png" in said(res)
 
 
+@pytest.mark.slow
 def test_report_documents_on_a_full_disk_are_one_line(world, monkeypatch):
     from ugvbench.experiment import run_files
 

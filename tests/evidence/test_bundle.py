@@ -80,6 +80,7 @@ def test_the_report_of_the_bundle_is_the_report_of_the_store(store, bundle, tmp_
     assert "trailing mean over 30 episodes" in pages[1]  # 10 windows of 3 episodes
 
 
+@pytest.mark.slow
 def test_export_is_repeatable_and_drops_what_is_no_longer_exported(store, bundle, tmp_path):
     again = tmp_path / "again"
     export_bundle(store, again)

@@ -7,7 +7,10 @@ from ugvbench.cli import app
 from ugvbench.experiment.probe import probe_table, separation
 
 
-@pytest.mark.parametrize("scenario", ["main", "generalisation-1", "generalisation-2"])
+@pytest.mark.parametrize(
+    "scenario",
+    ["main", pytest.param("generalisation-1", marks=pytest.mark.slow), "generalisation-2"],
+)
 def test_version_2_poses_the_task_and_version_1_does_not(scenario):
     """SPEC 5: under version 2 the weakest navigator's 95% interval lies above every
     non-navigator's, on 64 episodes; under version 1 the comm seeker beats the navigators."""

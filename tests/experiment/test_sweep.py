@@ -272,6 +272,7 @@ def test_an_unwritable_results_folder_is_named_before_any_run(tiny_spec, tmp_pat
     assert not (tmp_path / "tiny" / "manifests").exists()
 
 
+@pytest.mark.slow
 def test_all_ten_methods_and_the_references_run_main_comparison_at_smoke_scale(tmp_path):
     runs = plan_runs(load_spec("main-comparison"), "smoke")
     report = run_sweep(runs, tmp_path, workers=2)

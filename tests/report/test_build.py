@@ -107,6 +107,7 @@ def test_every_figure_and_the_claims_from_synthetic_results(full_results, tmp_pa
         assert (again / png).read_bytes() == (out / png).read_bytes(), png
 
 
+@pytest.mark.slow
 def test_missing_experiments_are_reported_and_the_rest_is_drawn(tmp_path):
     root = write_synthetic(tmp_path / "results", "main-comparison", {"ga-maddpg": 1.0}, seeds=2)
     with pytest.raises(ValueError, match="jobs: must be at least 1"):
@@ -128,6 +129,7 @@ def test_missing_experiments_are_reported_and_the_rest_is_drawn(tmp_path):
     assert "Not drawn: experiment generalisation-1 has no complete run." in md
 
 
+@pytest.mark.slow
 def test_cli_report_prints_the_verdicts_and_names_bad_input(full_results, tmp_path):
     runner = CliRunner()
     out = tmp_path / "cli"

@@ -1,6 +1,7 @@
 """ugv-scaling: 2-8 UGVs from the paper's scenarios and the study, claim 11 and its figure."""
 
 import numpy as np
+import pytest
 
 from ugvbench.evidence.results import load_results
 from ugvbench.report.beyond import check_beyond
@@ -16,6 +17,7 @@ def _write_all(write_results, **kw):
     return write_results("ugv-scaling", PAIR, seeds=3, **kw)
 
 
+@pytest.mark.slow
 def test_the_paper_scenarios_and_the_study_give_five_sizes(write_results):
     results = load_results(_write_all(write_results), NAMES)
     res = scaling_results(results)
@@ -40,6 +42,7 @@ def test_the_paper_scenarios_and_the_study_give_five_sizes(write_results):
     assert "generalisation-2, main-comparison, generalisation-1" in drawing.caption
 
 
+@pytest.mark.slow
 def test_a_size_where_ga_maddpg_is_not_above_is_not_supported(write_results):
     root = _write_all(write_results, cell_levels={"ugvs-8": {"ga-maddpg": -60.0}})
     claim = next(c for c in check_beyond(load_results(root, NAMES)) if c.number == 11)
