@@ -146,9 +146,11 @@ update_every = 5
 
 
 @pytest.mark.slow
-def test_a_sweep_stopped_mid_run_resumes_it_from_its_checkpoint(tmp_path):
-    """SIGTERM to a sweep's driver: its running run checkpoints at its next batch end; the
-    next sweep resumes the run there (and says so), and the stored run is the run
+@pytest.mark.parametrize("group", [False, True], ids=["driver", "process-group"])
+def test_a_sweep_stopped_mid_run_resumes_it_from_its_checkpoint(tmp_path, group):
+    """SIGTERM to a sweep's driver, or to its whole process group (as `kill -TERM -PGID` or a
+    batch system does): its running run checkpoints at its next batch end, no traceback is
+    printed; the next sweep resumes the run there (and says so), and the stored run is the run
     uninterrupted, bit for bit apart from wall-clock columns."""
     spec = tmp_path / "tiny.toml"
     spec.write_text(LONG_SPEC)
@@ -163,9 +165,14 @@ def test_a_sweep_stopped_mid_run_resumes_it_from_its_checkpoint(tmp_path):
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (folder / "checkpoint.json").exists():
         time.sleep(0.02)
-    proc.send_signal(signal.SIGTERM)  # the driver only: it asks its worker to stop
+    if group:  # the worker gets it too, and may find the driver gone when it reports
+        os.killpg(proc.pid, signal.SIGTERM)
+    else:
+        proc.send_signal(signal.SIGTERM)  # the driver only: it asks its worker to stop
     assert proc.wait(timeout=120) == 130
-    assert "running ones checkpointed in" in log.read_text()
+    time.sleep(1.0)  # the worker's last words, if any, after the driver's exit
+    said = log.read_text()
+    assert "running ones checkpointed in" in said and "Traceback" not in said, said
     record = json.loads((folder / "checkpoint.json").read_text())
     assert 40 <= record["episodes"] < 400 and len(pd.read_parquet(folder / "live" / "episodes"))
     report = run_sweep(_runs(spec), stopped, workers=1)

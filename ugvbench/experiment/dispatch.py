@@ -23,7 +23,7 @@ import time
 import traceback
 from collections import deque
 from collections.abc import Callable
-from contextlib import nullcontext
+from contextlib import nullcontext, suppress
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from multiprocessing.connection import Connection, wait
@@ -125,7 +125,9 @@ def _worker(
     fault: str,
     extras: dict[str, Any],
 ) -> None:
-    """Run one config in this process and send ("ok", RunResult) or ("error", traceback)."""
+    """Run one config in this process and send ("ok", RunResult) or ("error", traceback).
+    A parent gone before the result is sent (the whole sweep's process group stopped by a
+    signal: the run checkpointed first) is no second error: nothing is left to tell."""
     try:
         last = [0.0]
 
@@ -135,11 +137,18 @@ def _worker(
                 last[0] = now
                 progress.put((key, done, total, ret, evaluation))
 
-        conn.send(("ok", run_portable(config, fault, report, **extras)))
+        _send(conn, ("ok", run_portable(config, fault, report, **extras)))
     except BaseException:  # report everything, KeyboardInterrupt included
-        conn.send(("error", traceback.format_exc()))
+        _send(conn, ("error", traceback.format_exc()))
     finally:
         conn.close()
+
+
+def _send(conn: Connection, message: tuple[str, Any]) -> None:
+    """Send ``message`` to the sweep; nothing if the sweep has gone (its end of the pipe
+    closed)."""
+    with suppress(BrokenPipeError, ConnectionResetError):
+        conn.send(message)
 
 
 def _exit_reason(code: int | None) -> str:
