@@ -29,6 +29,7 @@ of a training-sized product, so it is not held: runs repeat bit for bit on CPUs 
 
 from __future__ import annotations
 
+import functools
 import os
 import platform
 import sys
@@ -83,19 +84,21 @@ def torch_dispatch() -> str:
     return str(torch.backends.cpu.get_cpu_capability())
 
 
+@functools.cache
 def cpu_model() -> str:
     """The CPU's vendor and model, e.g. ``"GenuineIntel Intel(R) Xeon(R) Processor @ 2.60GHz"``
-    (``/proc/cpuinfo`` on Linux; ``platform.processor()`` elsewhere, or ``"unknown"``): where
-    MKL's matrix kernels, and so a run's last bits, may differ (module doc)."""
+    (``/proc/cpuinfo``'s first processor on Linux; ``platform.processor()`` elsewhere, or
+    ``"unknown"``): where MKL's matrix kernels, and so a run's last bits, may differ (module
+    doc). Read once per process."""
+    wanted, info = ("vendor_id", "model name"), {}
     try:
         with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
-            info = dict(
-                (k.strip(), v.strip())
-                for k, _, v in (line.partition(":") for line in f.read(65_536).splitlines())
-                if k.strip() in ("vendor_id", "model name")
-            )
-        if info:
-            return " ".join(info[k] for k in ("vendor_id", "model name") if k in info)
+            for line in f:
+                key, _, value = line.partition(":")
+                if key.strip() in wanted:
+                    info.setdefault(key.strip(), value.strip())
+                if len(info) == len(wanted) or not line.strip():  # the first processor's
+                    break
     except OSError:
         pass
-    return platform.processor() or "unknown"
+    return " ".join(info[k] for k in wanted if k in info) or platform.processor() or "unknown"

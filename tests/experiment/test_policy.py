@@ -109,3 +109,25 @@ def test_eval_of_a_bundle_run_by_id_reproduces_it_and_names_what_it_lacks(tmp_pa
     assert r.exit_code == 0 and "(0 added), each with its weights" in r.output, r.output
     r = runner.invoke(app, ["eval", run_ids[1], "--results", str(bundle)])
     assert r.exit_code == 0 and "reproduced exactly" in " ".join(r.output.split()), r.output
+
+
+def test_a_stored_run_made_before_reward_versions_acts_under_version_1():
+    """A run of the first bundle (its manifest written before reward versions existed) becomes
+    a policy of its own reward, version 1, whether read from a store or a bundle."""
+    import io
+    import json
+    from pathlib import Path
+
+    import torch
+
+    from ugvbench.experiment.policy import stored_policy
+
+    bundle = Path(__file__).resolve().parents[2] / "results" / "paper-v1" / "main-comparison"
+    manifest = json.loads((bundle / "manifests.json").read_text())["runs"][0]
+    assert "reward_version" not in manifest["run_config"]["env_overrides"]
+    buf = io.BytesIO()
+    torch.save({}, buf)
+    buf.seek(0)
+    policy = stored_policy(manifest, pd.DataFrame(), buf, "a v1 run")
+    assert policy.run_config.env_overrides["reward_version"] == 1
+    assert policy.final_evaluation is None

@@ -16,6 +16,7 @@ from ugvbench.cli.common import (
     DEFAULT_CHECKPOINT_EVERY,
     AlgosOpt,
     EpisodesOpt,
+    ExperimentArg,
     ScaleOpt,
     TimingsOpt,
     bench_app,
@@ -163,7 +164,7 @@ def bench_train(
 
 @bench_app.command("plan")
 def bench_plan(
-    experiment: Annotated[str, typer.Argument(help="A spec name in experiments/ or a TOML path.")],
+    experiment: ExperimentArg,
     scale: ScaleOpt = "small",
     algorithms: AlgosOpt = None,
     episodes: EpisodesOpt = None,

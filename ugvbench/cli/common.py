@@ -197,6 +197,7 @@ CheckpointEveryOpt = Annotated[
 ]
 
 
+ExperimentArg = Annotated[str, typer.Argument(help="A spec name in experiments/ or a TOML path.")]
 ScaleOpt = Annotated[str, typer.Option("--scale", help="paper, small or smoke.")]
 SeedsOpt = Annotated[int | None, typer.Option("--seeds", help="Seeds per cell (spec's if unset).")]
 AlgosOpt = Annotated[

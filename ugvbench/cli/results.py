@@ -188,9 +188,7 @@ def _export_marl_eval(
     results: Path, out: Path, experiments: list[str] | None, scale: str | None, merge: bool
 ) -> None:
     """`export --format marl-eval`: the results as marl-eval's JSON (evidence.marl_eval)."""
-    from ugvbench.evidence.marl_eval import marl_eval_data, write_marl_eval
-    from ugvbench.evidence.results import check_results_root, load_results, resolve_experiments
-    from ugvbench.experiment.run_files import check_writable
+    from ugvbench.evidence.marl_eval import export_marl_eval
     from ugvbench.experiment.spec import SpecError
     from ugvbench.experiment.store import StoreError
 
@@ -199,14 +197,7 @@ def _export_marl_eval(
     if out.suffix != ".json" or out.is_dir():
         fail(f"--out {short(out)}: --format marl-eval writes a .json file; name one")
     try:
-        check_results_root(results)
-        names, specs = resolve_experiments(experiments)
-        loaded = load_results(results, names, scale, specs=specs)
-        data = marl_eval_data(loaded)
-        if not data:
-            raise StoreError(f"{results}: no evaluation of {names} to export")
-        check_writable(out.parent)
-        write_marl_eval(out, data)
+        data = export_marl_eval(results, out, experiments, scale)
     except (SpecError, StoreError, ValueError) as err:
         fail(err)
     except OSError as err:

@@ -17,6 +17,7 @@ from ugvbench.cli.common import (
     CheckpointEveryOpt,
     EnvOpt,
     EpisodesOpt,
+    ExperimentArg,
     ResultsOpt,
     ScaleOpt,
     SeedsOpt,
@@ -167,7 +168,7 @@ MAX_WORKERS = 4096
 
 @app.command()
 def plan(
-    experiment: Annotated[str, typer.Argument(help="A spec name in experiments/ or a TOML path.")],
+    experiment: ExperimentArg,
     scale: ScaleOpt = "small",
     seeds: SeedsOpt = None,
     algorithms: AlgosOpt = None,
@@ -253,7 +254,7 @@ def plan(
 
 @app.command("run")
 def run_(
-    experiment: Annotated[str, typer.Argument(help="A spec name in experiments/ or a TOML path.")],
+    experiment: ExperimentArg,
     scale: ScaleOpt = "small",
     seeds: SeedsOpt = None,
     algorithms: AlgosOpt = None,

@@ -36,7 +36,7 @@ from __future__ import annotations
 import io
 import json
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -55,16 +55,15 @@ from ugvbench.experiment.run_files import (
 from ugvbench.experiment.spec import SCALES, valid_name
 from ugvbench.experiment.store import (
     BUNDLE_FILE,
-    RUN_ID,
     RUN_OPTIONAL,
     TABLES,
+    check_run_id,
     git_commit,
     is_bundle,
     manifest_digest,
     manifest_problem,
     mislabelled,
     read_regular,
-    with_reward_version,
 )
 from ugvbench.inputs import load_json
 from ugvbench.lockfile import lock_provenance
@@ -100,9 +99,7 @@ _WINDOWS = {"episodes": EPISODE_WINDOWS, "updates": UPDATE_WINDOWS}
 
 def policy_file(name: str, run_id: str) -> str:
     """Where a run's weights lie in a bundle, relative to it (``run_id`` must be a slug)."""
-    if not isinstance(run_id, str) or not RUN_ID.match(run_id):
-        raise StoreError(f"{run_id!r}: not a run id (a slug); refusing to build a path from it")
-    return f"{name}/{_POLICIES}/{run_id}.pt"
+    return f"{name}/{_POLICIES}/{check_run_id(run_id)}.pt"
 
 
 def experiment_files(name: str, entry: Mapping[str, Any] | None = None) -> list[str]:
@@ -139,8 +136,13 @@ class BundleExperiment:
     #: the weights' file bytes of runs used, by run id (what an export writes; reading a
     #: bundle leaves it empty: :func:`read_bundle_policy` reads one when asked)
     policies: dict[str, bytes] = field(default_factory=dict)
-    #: the run ids whose weights the bundle read holds
-    held_policies: frozenset[str] = frozenset()
+    #: the weights the bundle read holds: run id -> its ``bundle.json`` record (sha256, bytes)
+    policy_records: dict[str, Mapping[str, Any]] = field(default_factory=dict)
+
+    @property
+    def held_policies(self) -> frozenset[str]:
+        """The run ids whose weights the bundle read holds."""
+        return frozenset(self.policy_records)
 
 
 def _json_bytes(data: object) -> bytes:
@@ -384,8 +386,11 @@ def _manifest_list(path: Path, doc: Mapping[str, Any], key: str, name: str) -> l
     return items
 
 
-def read_bundle_experiment(root: Path, name: str) -> BundleExperiment | None:
-    """One experiment of the bundle at ``root`` (None if the bundle does not hold it)."""
+def read_bundle_experiment(
+    root: Path, name: str, tables: Sequence[str] = tuple(TABLES)
+) -> BundleExperiment | None:
+    """One experiment of the bundle at ``root`` (None if the bundle does not hold it), with
+    the ``tables`` asked for (default: all; the manifests are always read and checked)."""
     meta = read_bundle(root)
     entry = meta["experiments"].get(name)
     if entry is None:
@@ -406,8 +411,8 @@ def read_bundle_experiment(root: Path, name: str) -> BundleExperiment | None:
         raise StoreError(f"{mpath}: unknown scale {scale!r}")
     runs = _manifest_list(mpath, doc, "runs", name)
     by_id = {m["run_id"]: m for m in runs}
-    tables = {}
-    for table in TABLES:
+    read = {}
+    for table in tables:
         path = folder / f"{table}.parquet"
         try:
             df = pd.read_parquet(io.BytesIO(_read_file(path, files[table])))
@@ -423,17 +428,17 @@ def read_bundle_experiment(root: Path, name: str) -> BundleExperiment | None:
             )
         df = df.reindex(columns=columns) if len(present) < len(columns) else df
         _check_labels(path, df, by_id)
-        tables[table] = df
+        read[table] = df
     other = doc.get("other_scales")
     return BundleExperiment(
         name=name,
         scale=scale,
-        tables=tables,
+        tables=read,
         runs=runs,
         failed=_manifest_list(mpath, doc, "failed", name),
         superseded=_manifest_list(mpath, doc, "superseded", name),
         other_scales={str(k): int(v) for k, v in other.items()} if isinstance(other, dict) else {},
-        held_policies=frozenset(_policy_entries(root, name, entry, by_id)),
+        policy_records=_policy_entries(root, name, entry, by_id),
     )
 
 
@@ -447,7 +452,7 @@ def _policy_entries(
     if not isinstance(policies, dict):
         raise StoreError(f"{where}: its policies are not an object of run ids")
     for run_id, record in policies.items():
-        policy_file(name, run_id)  # a slug, or refused
+        check_run_id(run_id)
         if run_id not in runs or not isinstance(record, dict):
             raise StoreError(f"{where}: weights of {run_id!r}, not a run the bundle uses")
         if record.get("sha256") != runs[run_id]["files"]["policies"]["sha256"]:
@@ -462,21 +467,21 @@ def read_bundle_policy(root: Path, part: BundleExperiment, run_id: str) -> bytes
     """The bytes of run ``run_id``'s weights in the bundle at ``root`` (``part``: its
     experiment as read), checked against ``bundle.json`` and so against the run's manifest
     (None: the bundle holds none, as one exported before bundles kept weights)."""
-    if run_id not in part.held_policies:
+    record = part.policy_records.get(run_id)
+    if record is None:
         return None
-    entry = read_bundle(root)["experiments"][part.name][_POLICIES][run_id]
-    return _read_file(Path(root) / policy_file(part.name, run_id), entry)
+    return _read_file(Path(root) / policy_file(part.name, run_id), record)
 
 
 def bundled_policy(root: Path, run_id: str) -> LoadedPolicy:
     """The policy of run ``run_id`` of the bundle at ``root``, found in any of its experiments
-    (:class:`~ugvbench.experiment.policy.LoadedPolicy`, with the run's final evaluation)."""
-    from ugvbench.experiment.policy import LoadedPolicy, PolicyError, policy_weights
-    from ugvbench.experiment.runner import RunConfig
+    (their manifests and evaluations are read, not their training tables), with the run's
+    final evaluation (:func:`~ugvbench.experiment.policy.stored_policy`)."""
+    from ugvbench.experiment.policy import PolicyError, stored_policy
 
-    policy_file("", run_id)  # a slug, or refused
+    check_run_id(run_id)
     for name in sorted(read_bundle(root)["experiments"]):
-        part = read_bundle_experiment(root, name)
+        part = read_bundle_experiment(root, name, tables=("evals",))
         manifest = next((m for m in part.runs if m["run_id"] == run_id), None) if part else None
         if part is None or manifest is None:
             continue
@@ -488,13 +493,9 @@ def bundled_policy(root: Path, run_id: str) -> LoadedPolicy:
                 "them); make the run again (`ugvbench verify` says how) and export it with "
                 "--add, which adds the weights of the same run"
             )
-        cfg = RunConfig(**with_reward_version(manifest)["run_config"])
         evals = part.tables["evals"]
-        evals = evals[evals["run_id"] == run_id]
-        final = evals[evals.eval_round == evals.eval_round.max()].reset_index(drop=True)
-        source = f"{root} ({name}) run {run_id}"
-        weights = policy_weights(io.BytesIO(data), source)
-        return LoadedPolicy(weights, cfg, source, None if final.empty else final)
+        rows = evals[evals["run_id"] == run_id]
+        return stored_policy(manifest, rows, io.BytesIO(data), f"{root} ({name}) run {run_id}")
     raise PolicyError(f"{run_id}: no run of that id in the bundle {root}")
 
 
@@ -507,7 +508,7 @@ def bundled_run_ids(root: Path, name: str) -> set[str]:
             f"--skip-bundled {root}: not a results bundle (no {BUNDLE_FILE}); give the folder "
             "that `ugvbench export` wrote"
         )
-    part = read_bundle_experiment(root, name)
+    part = read_bundle_experiment(root, name, tables=())  # the manifests alone
     return set() if part is None else {m["run_id"] for m in [*part.runs, *part.superseded]}
 
 

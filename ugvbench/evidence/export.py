@@ -141,8 +141,7 @@ def store_policies(results: Path, name: str, runs: Sequence[dict]) -> dict[str, 
 
 def bundle_policies(root: Path, part: BundleExperiment) -> dict[str, bytes]:
     """The weights that the bundle at ``root`` holds of ``part``'s runs, checked."""
-    found = {run_id: read_bundle_policy(root, part, run_id) for run_id in part.held_policies}
-    return {run_id: data for run_id, data in sorted(found.items()) if data is not None}
+    return {run_id: read_bundle_policy(root, part, run_id) for run_id in sorted(part.held_policies)}
 
 
 def add_runs(bundled: BundleExperiment, new: BundleExperiment) -> tuple[BundleExperiment, int]:

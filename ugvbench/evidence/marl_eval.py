@@ -21,14 +21,20 @@ anywhere in an experiment (e.g. a version-1 run's BS metrics) is left out of tha
 from __future__ import annotations
 
 import json
-import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ugvbench.evidence.results import ExperimentResults, Results
-from ugvbench.experiment.run_files import atomic_write
+from ugvbench.evidence.results import (
+    ExperimentResults,
+    Results,
+    check_results_root,
+    load_results,
+    resolve_experiments,
+)
+from ugvbench.experiment.run_files import StoreError, atomic_write, check_writable
 
-__all__ = ["METRICS", "marl_eval_data", "write_marl_eval"]
+__all__ = ["METRICS", "export_marl_eval", "marl_eval_data", "write_marl_eval"]
 
 #: The evaluation metrics exported (those present in an experiment's evaluations).
 METRICS = (
@@ -62,15 +68,11 @@ def _experiment(res: ExperimentResults) -> dict[str, Any]:
     ):
         per_episode = _steps_per_episode(res, str(run_id))
         run: dict[str, Any] = {}
-        rounds = sorted(rows["eval_round"].unique())
-        for k, r in enumerate(rounds):
-            got = rows[rows["eval_round"] == r].sort_values("eval_episode")
+        for k, (_, got) in enumerate(rows.sort_values("eval_episode").groupby("eval_round")):
             step: dict[str, Any] = {"step_count": int(got["after_episodes"].iloc[0]) * per_episode}
-            step |= {c: [float(v) for v in got[c]] for c in metrics}
-            run[f"step_{k}"] = step
-        if rounds:
-            last = run[f"step_{len(rounds) - 1}"]
-            run["absolute_metrics"] = {c: list(last[c]) for c in metrics}
+            run[f"step_{k}"] = step | {c: [float(v) for v in got[c]] for c in metrics}
+        last = run[f"step_{len(run) - 1}"]  # a group holds at least one round
+        run["absolute_metrics"] = {c: list(last[c]) for c in metrics}
         tasks.setdefault(str(variant), {}).setdefault(str(method), {})[f"seed_{int(seed)}"] = run
     return tasks
 
@@ -86,16 +88,26 @@ def marl_eval_data(results: Results) -> dict[str, Any]:
 
 
 def write_marl_eval(path: Path, data: dict[str, Any]) -> Path:
-    """Write ``data`` as JSON at ``path`` in one step (a new file renamed into place); every
-    value finite (JSON has no NaN)."""
-    for env in data.values():
-        for task in env.values():
-            for algo in task.values():
-                for run in algo.values():
-                    for step in run.values():
-                        for key, values in step.items():
-                            ok = key == "step_count" or all(math.isfinite(v) for v in values)
-                            if not ok:
-                                raise ValueError(f"{key}: a value that is not finite")
-    text = json.dumps(data, indent=1, sort_keys=True, allow_nan=False)
+    """Write ``data`` as JSON at ``path`` in one step (a new file renamed into place); a value
+    that is not finite (JSON has no NaN) is a ValueError and writes nothing."""
+    try:
+        text = json.dumps(data, indent=1, sort_keys=True, allow_nan=False)
+    except ValueError as err:
+        raise ValueError(f"marl-eval's JSON: a value that is not finite ({err})") from None
     return atomic_write(Path(path), lambda tmp: Path(tmp).write_text(text + "\n"))
+
+
+def export_marl_eval(
+    results: Path, out: Path, experiments: Sequence[str] | None, scale: str | None = None
+) -> dict[str, Any]:
+    """``ugvbench export --format marl-eval``: the experiments (names or spec files; default
+    every spec) of the store or bundle at ``results``, at ``scale`` (default the largest
+    stored), written to ``out``; the data written. Nothing to export is a StoreError."""
+    check_results_root(results)
+    names, specs = resolve_experiments(experiments)
+    data = marl_eval_data(load_results(results, names, scale, specs=specs))
+    if not data:
+        raise StoreError(f"{results}: no evaluation of {names} to export")
+    check_writable(Path(out).parent)
+    write_marl_eval(out, data)
+    return data

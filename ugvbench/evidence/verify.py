@@ -46,7 +46,7 @@ from ugvbench.evidence.bundle import (
     read_bundle_policy,
 )
 from ugvbench.evidence.windows import WINDOWED, compensated_window_means
-from ugvbench.experiment.run_files import StoreError, sha256_hex
+from ugvbench.experiment.run_files import StoreError
 from ugvbench.experiment.runner import WALL_COLUMNS
 from ugvbench.experiment.store import TABLES, ExperimentStore, with_reward_version
 
@@ -196,7 +196,7 @@ def _check_run(
     mine: dict,
     theirs: dict,
     bundled: dict[str, pd.DataFrame],
-    weights: bytes | None = None,
+    held: bool = False,
 ) -> list[TableCheck]:
     """The checks of one run: its store files against its manifest first, then its config,
     then every table's rows (at the bundle's resolution) against the bundle's rows, and each
@@ -226,20 +226,18 @@ def _check_run(
             else "sha256 differs from the original's"
         )
         checks.append(TableCheck(kind, same_file and rows.equal, f"{head}; {rows.detail}"))
-    digest = mine["files"]["policies"]["sha256"]
-    same = "policies" not in differ
-    copy = (
-        "the bundle holds no copy of them (exported before bundles kept weights)"
-        if weights is None
-        else "the bundle's copy is identical"
-        if sha256_hex(weights) == digest
-        else "the bundle's copy differs"
-    )
-    same = same and (weights is None or sha256_hex(weights) == digest)
+    # the bundle's copy was hashed as read (read_bundle_policy) and is of the sha256 the
+    # bundle's manifest records: it equals the new run's exactly when the manifests agree
+    digest, same = mine["files"]["policies"]["sha256"], "policies" not in differ
     detail = (
         "identical to the original run's weights"
-        if "policies" not in differ
-        else ("the weights' sha256 differs from the original's")
+        if same
+        else "the weights' sha256 differs from the original's"
+    )
+    copy = (
+        f"the bundle's copy {'is identical' if same else 'differs'}"
+        if held
+        else ("the bundle holds no copy of them (exported before bundles kept weights)")
     )
     checks.append(TableCheck("policies", same, f"{detail} (sha256 {digest[:12]}); {copy}"))
     return checks
@@ -301,8 +299,8 @@ def verify_bundle(
                     f"{m['scale']} scale) is not a run of the bundle (another config or seed)"
                 )
                 continue
-            weights = read_bundle_policy(bundle, part, m["run_id"])
-            checks = _check_run(store, m, theirs[m["run_id"]], part.tables, weights)
+            held = read_bundle_policy(bundle, part, m["run_id"]) is not None  # hashed as read
+            checks = _check_run(store, m, theirs[m["run_id"]], part.tables, held)
             compared.append(m)
             labels = (m["scenario"], m["algorithm"], int(m["seed"]), m["run_id"])
             out.runs.append(RunCheck(name, *labels, checks))

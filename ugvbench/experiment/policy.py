@@ -31,7 +31,7 @@ from ugvbench.experiment.run_files import load_policy as load_weights
 from ugvbench.experiment.runner import RunConfig, play
 from ugvbench.inputs import load_json
 
-__all__ = ["LoadedPolicy", "PolicyError", "load_policy", "policy_weights"]
+__all__ = ["LoadedPolicy", "PolicyError", "load_policy", "policy_weights", "stored_policy"]
 
 
 class PolicyError(StoreError):
@@ -138,11 +138,21 @@ def _from_store(run_id: str, results: Path) -> LoadedPolicy:
     state = store.check(run_id)
     if state.status != "complete":
         raise PolicyError(f"{run_id} in {store.dir}: the run is {state.status}; {state.reason}")
-    manifest = store.manifest(run_id)
-    cfg = RunConfig(**manifest["run_config"])
     evals = pd.read_parquet(store.path("evals", run_id))
-    weights = policy_weights(store.path("policies", run_id))
-    return LoadedPolicy(weights, cfg, f"{store.dir} run {run_id}", _final(evals))
+    source = f"{store.dir} run {run_id}"
+    return stored_policy(store.manifest(run_id), evals, store.path("policies", run_id), source)
+
+
+def stored_policy(
+    manifest: dict[str, Any], evals: pd.DataFrame, weights: Path | BinaryIO, source: str
+) -> LoadedPolicy:
+    """The policy of a store's or bundle's run: its config as its ``manifest`` records it (a
+    run made before reward versions existed reads as version 1: ``with_reward_version``), its
+    ``weights`` file and its final evaluation among its ``evals`` rows."""
+    from ugvbench.experiment.store import with_reward_version
+
+    cfg = RunConfig(**with_reward_version(manifest)["run_config"])
+    return LoadedPolicy(policy_weights(weights, source), cfg, source, _final(evals))
 
 
 def policy_weights(file: Path | BinaryIO, where: str | None = None) -> dict[str, torch.Tensor]:

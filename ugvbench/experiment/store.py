@@ -89,6 +89,7 @@ __all__ = [
     "RunState",
     "StoreError",
     "WriteError",
+    "check_run_id",
 ]
 
 #: Bump when the layout or the fixed columns change; a folder of another schema is refused.
@@ -225,6 +226,14 @@ def conform(df: pd.DataFrame, table: str, labels: dict[str, Any]) -> pd.DataFram
 RUN_ID = re.compile(r"^[a-z0-9][a-z0-9-]{0,127}$")
 #: The store's kinds of file: the tables, the weights, the manifests.
 KINDS = (*TABLES, "policies", "manifests")
+
+
+def check_run_id(run_id: object) -> str:
+    """``run_id`` if it is a run id (a slug, :data:`RUN_ID`), else a :class:`StoreError`: the
+    check before any path is built from one."""
+    if not isinstance(run_id, str) or not RUN_ID.match(run_id):
+        raise StoreError(f"{run_id!r}: not a run id (a slug); refusing to build a path from it")
+    return run_id
 
 
 @dataclass(frozen=True)
@@ -367,8 +376,7 @@ class ExperimentStore:
         """Where a run's table, policy or manifest lives (``run_id`` must be a slug)."""
         if kind not in KINDS:
             raise ValueError(f"kind: {kind!r} is none of {KINDS}")
-        if not isinstance(run_id, str) or not RUN_ID.match(run_id):
-            raise StoreError(f"{run_id!r}: not a run id (a slug); refusing to build a path from it")
+        check_run_id(run_id)
         suffix = {"policies": ".pt", "manifests": ".json"}.get(kind, ".parquet")
         return self.dir / kind / f"{run_id}{suffix}"
 

@@ -157,6 +157,17 @@ def reference_lines(ax: Axes, levels: dict[str, float], vertical: bool = False) 
         )
 
 
+def figure_legend(fig: Figure, axes: Sequence[Axes], **kwargs: Any) -> None:
+    """One legend for ``fig`` of what ``axes`` label, each label once (the first handle of
+    it), with matplotlib's ``kwargs`` (``loc``, ``ncol``); none if nothing is labelled."""
+    handles: dict[str, object] = {}
+    for ax in axes:
+        for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, h)
+    if handles:
+        fig.legend(handles.values(), handles.keys(), **kwargs)
+
+
 def _comparison(res: ExperimentResults, metric: str, title: str) -> Drawing:
     cs = _method_curves(res, metric, res.learners())
     if not cs:
@@ -594,12 +605,8 @@ def extra_final_performance(results: Results) -> Drawing:
             right.set_title(f"({panel_label(2 * k + 1)}) probability of improvement")
             for ax in (left, right):
                 ax.grid(alpha=0.3, lw=0.5, axis="x")
-        handles: dict[str, object] = {}  # the reference lines, once (below the panels)
-        for ax in axes[:, 0]:
-            for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
-                handles.setdefault(label, h)
-        if handles:
-            fig.legend(handles.values(), handles.keys(), loc="outside lower center", ncol=3)
+        # the reference lines, once (below the panels)
+        figure_legend(fig, axes[:, 0], loc="outside lower center", ncol=3)
     n = sorted({i.n for row in rows[: len(exps)] for i in row.intervals.values()})
     aggregate = (
         " The last row pools the environments: each environment's scores are min-max "

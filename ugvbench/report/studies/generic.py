@@ -21,6 +21,7 @@ the findings in one place (:func:`summary`).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import partial
 
@@ -35,6 +36,7 @@ from ugvbench.report.figures import (
     FigureEntry,
     MissingData,
     draw_band,
+    figure_legend,
     intervals_panel,
     need,
     reference_lines,
@@ -110,8 +112,15 @@ class GenericFindings:
 
     def ranked(self, variant: str) -> list[MethodScore]:
         """The learners of ``variant``, best IQM first."""
-        rows = [s for s in self.scores if s.variant == variant]
-        return sorted(rows, key=lambda s: (-s.iqm.estimate, s.method))
+        return _ranked(s for s in self.scores if s.variant == variant)
+
+    def pairs_of(self, variant: str) -> list[Pair]:
+        """The pairs of learners of ``variant``, in ranking order."""
+        return [p for p in self.pairs if p.variant == variant]
+
+    def references_of(self, variant: str) -> dict[str, float]:
+        """Per reference policy of ``variant``: its IQM final evaluation return."""
+        return {r: v for (var, r), v in self.references.items() if var == variant}
 
     def best(self, variant: str) -> str | None:
         """The learner of highest IQM in ``variant`` (None without learners)."""
@@ -126,9 +135,14 @@ class GenericFindings:
         return None
 
 
+def _ranked(scores: Iterable[MethodScore]) -> list[MethodScore]:
+    """``scores`` best IQM first (ties by name)."""
+    return sorted(scores, key=lambda s: (-s.iqm.estimate, s.method))
+
+
 def _final(res: ExperimentResults, variant: str) -> pd.DataFrame:
-    evals = res.evals[res.evals.scenario == variant]
-    return final_scores(evals) if not evals.empty else pd.DataFrame(columns=["algorithm"])
+    """One final score per run of ``variant`` (a variant with evaluations stored)."""
+    return final_scores(res.evals[res.evals.scenario == variant])
 
 
 def findings(res: ExperimentResults, seed: int = 0) -> GenericFindings:
@@ -154,7 +168,7 @@ def findings(res: ExperimentResults, seed: int = 0) -> GenericFindings:
             for m in learners
         ]
         scores.extend(rows)
-        ranked = sorted(rows, key=lambda s: (-s.iqm.estimate, s.method))
+        ranked = _ranked(rows)
         for i, hi in enumerate(ranked):
             for lo in ranked[i + 1 :]:
                 poi = probability_of_improvement(by[hi.method], by[lo.method], seed=seed)
@@ -181,12 +195,7 @@ def _panels(n: int, height: float = 3.0):
 
 
 def _legend(fig, axes) -> None:
-    handles: dict[str, object] = {}
-    for ax in axes:
-        for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
-            handles.setdefault(label, h)
-    if handles:
-        fig.legend(handles.values(), handles.keys(), loc="outside right center")
+    figure_legend(fig, axes, loc="outside right center")
 
 
 def _study(results: Results, name: str) -> tuple[ExperimentResults, GenericFindings]:
@@ -212,8 +221,7 @@ def draw_learning_curves(results: Results, name: str) -> Drawing:
                 if c is not None:
                     draw_band(ax, c, method_colour(m, k), method_label(m))
                     drawn.append(c)
-            levels = {r: v for (var, r), v in found.references.items() if var == variant}
-            reference_lines(ax, levels)
+            reference_lines(ax, found.references_of(variant))
             ax.set_title(variant)
             ax.set_xlabel("episodes trained")
             ax.grid(alpha=0.3, lw=0.5)
@@ -235,17 +243,16 @@ def draw_final_performance(results: Results, name: str) -> Drawing:
     res, found = _study(results, name)
     with style_context():
         rows = len(found.variants)
-        fig = new_figure(figsize=(8.8, 0.45 * max(len(found.scores) / rows, 2) + 1.6 * rows))
-        fig.set_layout_engine("constrained")
+        height = 0.45 * max(len(found.scores) / rows, 2) + 1.6 * rows
+        fig = new_figure(figsize=(8.8, height), layout="constrained")
         axes = fig.subplots(rows, 2, squeeze=False)
         for (left, right), variant in zip(axes, found.variants, strict=True):
             ranked = found.ranked(variant)[::-1]  # best at the top
-            levels = {r: v for (var, r), v in found.references.items() if var == variant}
             for ax, what in ((left, "iqm"), (right, "mean")):
                 ivs = {s.method: getattr(s, what) for s in ranked}
                 intervals_panel(ax, ivs)
                 ax.set_ylim(-0.6, max(len(ivs), 2) - 0.4)
-                reference_lines(ax, levels, vertical=True)
+                reference_lines(ax, found.references_of(variant), vertical=True)
                 ax.set_title(f"{variant}: {'IQM' if what == 'iqm' else 'mean'}")
                 ax.set_xlabel("final evaluation return (95% CI)")
                 ax.grid(alpha=0.3, lw=0.5, axis="x")
@@ -265,12 +272,12 @@ def draw_improvement(results: Results, name: str) -> Drawing:
         raise MissingData(f"{name}: fewer than two learners with runs in every variant")
     with style_context():
         rows = len(found.variants)
-        per = max(len([p for p in found.pairs if p.variant == v]) for v in found.variants)
-        fig = new_figure(figsize=(7.2, 0.45 * max(per, 2) * rows + 1.0 * rows))
-        fig.set_layout_engine("constrained")
+        per = max(len(found.pairs_of(v)) for v in found.variants)
+        height = 0.45 * max(per, 2) * rows + 1.0 * rows
+        fig = new_figure(figsize=(7.2, height), layout="constrained")
         axes = fig.subplots(rows, 1, squeeze=False)[:, 0]
         for ax, variant in zip(axes, found.variants, strict=True):
-            pairs = [p for p in found.pairs if p.variant == variant][::-1]
+            pairs = found.pairs_of(variant)[::-1]
             if not pairs:
                 ax.text(0.5, 0.5, "fewer than two learners", ha="center", transform=ax.transAxes)
                 continue
@@ -314,8 +321,7 @@ def draw_profiles(results: Results, name: str) -> Drawing:
                 est, low, high = performance_profile(x, taus)
                 curve = Curve(m, taus, est, low, high, int(x.size), 1, 1)
                 draw_band(ax, curve, method_colour(m, k), method_label(m))
-            levels = {r: v for (var, r), v in found.references.items() if var == variant}
-            reference_lines(ax, levels, vertical=True)
+            reference_lines(ax, found.references_of(variant), vertical=True)
             ax.set_ylim(-0.02, 1.02)
             ax.set_title(variant)
             ax.set_xlabel("final evaluation return tau")
@@ -410,9 +416,8 @@ def blocks(found: GenericFindings) -> list[Block]:
                     _iv(pair.probability) if pair else "",
                 ]
             )
-        for (var, m), level in sorted(found.references.items()):
-            if var == variant:
-                rows.append([f"{method_label(m)} (reference)", "", f"{level:.2f}", "", ""])
+        for m, level in sorted(found.references_of(variant).items()):
+            rows.append([f"{method_label(m)} (reference)", "", f"{level:.2f}", "", ""])
         header = [
             "method",
             "runs",
