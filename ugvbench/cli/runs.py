@@ -322,58 +322,31 @@ def run_(
         raise typer.Exit(1)
 
 
-def _bundle_status(root: Path) -> None:
+def _print_bundle_status(root: Path) -> None:
     """What a bundle holds: its runs per experiment and method (every file hashed)."""
-    from ugvbench.evidence.bundle import read_bundle, read_bundle_experiment
+    from ugvbench.evidence.bundle import bundle_status
     from ugvbench.experiment.store import StoreError
 
+    try:
+        rows = bundle_status(root)
+    except (StoreError, OSError) as err:
+        fail(err)
     table = Table(title=f"results bundle {escape(str(root))} (ugvbench export)")
     for col in ("experiment", "scale", "algorithm", "runs", "failed", "last ended"):
         table.add_column(col)
-    try:
-        for name in sorted(read_bundle(root)["experiments"]):
-            part = read_bundle_experiment(root, name)
-            assert part is not None  # listed in the bundle file
-            for algo in sorted({m["algorithm"] for m in part.runs + part.failed}):
-                ms = [m for m in part.runs if m["algorithm"] == algo]
-                failed = sum(m["algorithm"] == algo for m in part.failed)
-                ended = max((str(m.get("ended", "")) for m in ms), default="")[:19]
-                row = [name, str(part.scale), escape(algo), str(len(ms)), str(failed), ended]
-                table.add_row(*row)
-    except (StoreError, OSError) as err:
-        fail(err)
-    console.print(table)
-
-
-def _running_notes(store: Any) -> list[str]:
-    """The runs training in a store's folder now, or interrupted there: their checkpoints."""
-    from ugvbench.experiment.checkpoint import CheckpointError, read_manifest
-
-    notes = []
-    for run_id in store.running_ids():
-        try:
-            meta = read_manifest(store.running_dir(run_id))
-        except CheckpointError as err:
-            notes.append(f"{store.experiment}: running or interrupted, {err}")
-            continue
-        if meta is None:
-            notes.append(f"{store.experiment}: {run_id} is training (no checkpoint yet)")
-            continue
-        c = meta["config"]
-        notes.append(
-            f"{store.experiment}: {c.get('algorithm')} seed {c.get('seed')} ({run_id}) is "
-            f"training or was interrupted: checkpoint at episode {meta['episodes']:,} of "
-            f"{c.get('episodes', 0):,}; `ugvbench run` resumes it there"
+    for r in rows:
+        table.add_row(
+            r.experiment, r.scale, escape(r.algorithm), str(r.runs), str(r.failed), r.last_ended
         )
-    return notes
+    console.print(table)
 
 
 @app.command()
 def status(results: ResultsOpt = Path("results"), verify: VerifyOpt = True) -> None:
     """What the results store holds: runs per experiment and method, and their states (each
     file checked against the content hash its manifest records)."""
-    from ugvbench.experiment.spec import valid_name
-    from ugvbench.experiment.store import ExperimentStore, StoreError, is_bundle
+    from ugvbench.experiment.status import store_status
+    from ugvbench.experiment.store import is_bundle
 
     check_paths(("--results", results))
     if not results.exists():
@@ -382,51 +355,20 @@ def status(results: ResultsOpt = Path("results"), verify: VerifyOpt = True) -> N
     if not results.is_dir():
         fail(f"{results}: not a folder; --results names the folder of the results")
     if is_bundle(results):
-        _bundle_status(results)
+        _print_bundle_status(results)
         return
+    try:
+        found = store_status(results, verify)
+    except OSError as err:
+        fail(f"{results}: cannot read the folder ({err.strerror or err})")
     table = Table(title=f"results in {escape(str(results))}")
     for col in ("experiment", "algorithm", "complete", "failed", "not valid", "last ended"):
         table.add_column(col)
-    notes: list[str] = []
-    try:
-        folders = sorted(p for p in results.iterdir() if p.is_dir())
-    except OSError as err:
-        fail(f"{results}: cannot read the folder ({err.strerror or err})")
-    for exp_dir in folders:
-        if (exp_dir / "report.md").exists() and not (exp_dir / "store.json").exists():
-            continue  # `ugvbench report`'s own folder
-        if is_bundle(exp_dir):
-            notes.append(f"{exp_dir}: a results bundle (`ugvbench status --results {exp_dir}`)")
-            continue
-        if not valid_name(exp_dir.name) or not (exp_dir / "store.json").is_file():
-            notes.append(f"skipped {exp_dir}: not a results folder of ugvbench (no store.json)")
-            continue
-        store = ExperimentStore(results, exp_dir.name)
-        try:
-            store.check_schema()
-            manifests = store.manifests()
-        except (StoreError, OSError) as err:
-            notes.append(f"skipped {exp_dir}: {err}")
-            continue
-        notes += [f"skipped {p}: {why}" for p, why in store.skipped.items()]
-        notes += _running_notes(store)
-        by_algo: dict[str, list[dict[str, Any]]] = {}
-        for m in manifests:
-            by_algo.setdefault(str(m["algorithm"]), []).append(m)
-        for algo, ms in sorted(by_algo.items()):
-            states = [store.check(m["run_id"], verify) for m in ms]
-            invalid = [s for s in states if s.status in ("partial", "changed")]
-            notes += [f"{exp_dir.name}: {s.status}: {s.reason}" for s in invalid]
-            table.add_row(
-                exp_dir.name,
-                escape(algo),
-                str(sum(s.status == "complete" for s in states)),
-                str(sum(s.status == "failed" for s in states)),
-                str(len(invalid)),
-                max(str(m.get("ended", "")) for m in ms)[:19],
-            )
+    for r in found.rows:
+        row = [r.experiment, escape(r.algorithm), str(r.complete), str(r.failed)]
+        table.add_row(*row, str(r.not_valid), r.last_ended)
     console.print(table)
-    for line in notes:
+    for line in found.notes:
         console.print(f"[yellow]{escape(line)}[/]", soft_wrap=True)
-    if any(": changed: " in n or ": partial: " in n for n in notes):
+    if found.not_valid:
         console.print("`ugvbench run` reruns the runs that are not valid")

@@ -53,6 +53,7 @@ from ugvbench.experiment.run_files import (
     sha256_hex,
 )
 from ugvbench.experiment.spec import SCALES, valid_name
+from ugvbench.experiment.status import last_ended
 from ugvbench.experiment.store import (
     BUNDLE_FILE,
     RUN_OPTIONAL,
@@ -75,7 +76,9 @@ __all__ = [
     "BUNDLE_FILE",
     "FORMAT",
     "BundleExperiment",
+    "BundleRow",
     "bundle_columns",
+    "bundle_status",
     "bundled_policy",
     "bundled_run_ids",
     "experiment_files",
@@ -520,3 +523,30 @@ def _check_labels(path: Path, df: pd.DataFrame, runs: Mapping[str, dict[str, Any
             f"{path}: rows labelled {bad[0]} are not those of a run of the bundle's "
             "manifests; export the bundle again"
         )
+
+
+@dataclass(frozen=True)
+class BundleRow:
+    """One experiment's runs of one method in a bundle."""
+
+    experiment: str
+    scale: str
+    algorithm: str
+    runs: int
+    failed: int
+    last_ended: str
+
+
+def bundle_status(root: Path) -> list[BundleRow]:
+    """A bundle's runs per experiment and method (every file hashed as it is read); raises
+    :class:`~ugvbench.experiment.store.StoreError` or OSError for a damaged bundle."""
+    rows = []
+    for name in sorted(read_bundle(root)["experiments"]):
+        part = read_bundle_experiment(root, name)
+        if part is None:  # listed in bundle.json, so read_bundle_experiment raised already
+            continue
+        for algo in sorted({m["algorithm"] for m in part.runs + part.failed}):
+            ms = [m for m in part.runs if m["algorithm"] == algo]
+            failed = sum(m["algorithm"] == algo for m in part.failed)
+            rows.append(BundleRow(name, str(part.scale), algo, len(ms), failed, last_ended(ms)))
+    return rows
