@@ -285,3 +285,18 @@ def test_version_and_plan_estimates_below_a_minute_in_seconds():
     assert r.exit_code == 0 and r.output.strip() == f"ugvbench {__version__}"
     r = CliRunner().invoke(app, ["plan", "main-comparison", "--scale", "smoke", "-a", "maddpg"])
     assert r.exit_code == 0 and re.search(r"\d+\.\d s ", r.output) and "0.0 min" not in r.output
+
+
+def test_plan_counts_a_bundle_s_runs_as_made(tmp_path):
+    from pathlib import Path
+
+    from ugvbench.evidence.bundle import bundled_run_ids
+
+    bundle = Path(__file__).resolve().parents[1] / "results" / "paper"
+    held = len(bundled_run_ids(bundle, "main-comparison"))
+    args = ["plan", "main-comparison", "--scale", "paper", "--results", str(tmp_path / "r")]
+    res = CliRunner().invoke(app, [*args, "--skip-bundled", str(bundle)])
+    assert res.exit_code == 0, res.output
+    assert f"80 runs: 0 complete, {held} held by the bundle" in _said(res)
+    res = CliRunner().invoke(app, [*args, "--skip-bundled", str(tmp_path)])
+    assert res.exit_code == 2 and "not a results bundle" in _said(res)

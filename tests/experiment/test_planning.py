@@ -28,3 +28,15 @@ def test_the_plan_counts_what_is_stored_and_prices_what_is_left(tiny_spec, tmp_p
     plan = make_plan(spec, "smoke", runs, store, lacking, workers=1)
     assert plan.unmeasured == ["maddpg"] and plan.without_estimate == 2
     assert plan.cpu_seconds == plan.wall_seconds  # one worker: the sum
+
+
+def test_a_bundle_s_runs_count_as_made_where_the_store_lacks_them(tiny_spec, tmp_path):
+    spec = load_spec(str(tiny_spec))
+    runs = plan_runs(spec, "smoke")
+    run_sweep([runs[0]], tmp_path, workers=1)
+    store = ExperimentStore(tmp_path, spec.name)
+    held = frozenset({runs[0].run_id, runs[1].run_id})  # one also stored, one only bundled
+    plan = make_plan(spec, "smoke", runs, store, load_timings(None), workers=1, bundled=held)
+    assert [r.status for r in plan.rows] == ["complete", "bundled", "missing", "missing"]
+    assert plan.complete == 1 and plan.bundled == 1
+    assert plan.todo_seconds() == sorted((r.seconds for r in plan.rows[2:]), reverse=True)

@@ -204,6 +204,12 @@ AlgosOpt = Annotated[
     list[str] | None, typer.Option("--algorithms", "-a", help="Only these methods (repeat).")
 ]
 EpisodesOpt = Annotated[int | None, typer.Option("--episodes", help="Episodes per run.")]
+SkipBundledOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--skip-bundled", help="Count the runs this bundle holds (e.g. results/paper) as made."
+    ),
+]
 ResultsOpt = Annotated[Path, typer.Option("--results", help="The results store.")]
 TimingsOpt = Annotated[
     Path | None,

@@ -21,6 +21,7 @@ from ugvbench.cli.common import (
     ResultsOpt,
     ScaleOpt,
     SeedsOpt,
+    SkipBundledOpt,
     TensorBoardOpt,
     TimingsOpt,
     VerifyOpt,
@@ -50,6 +51,13 @@ def planned(
         return spec, plan_runs(spec, scale, seeds=seeds, algorithms=algorithms, episodes=episodes)
     except SpecError as err:
         fail(err)
+
+
+def _bundled(bundle: Path | None, name: str) -> frozenset[str]:
+    """The run ids of experiment ``name`` that ``bundle`` holds (none without a bundle)."""
+    from ugvbench.evidence.bundle import bundled_run_ids
+
+    return frozenset() if bundle is None else frozenset(bundled_run_ids(bundle, name))
 
 
 @app.command("list")
@@ -178,24 +186,27 @@ def plan(
         int | None, typer.Option(help="Parallel runs to price the wall time for (default: cores).")
     ] = None,
     timings: TimingsOpt = None,
+    skip_bundled: SkipBundledOpt = None,
 ) -> None:
-    """The run matrix, what is already stored, and the estimated CPU and wall time
-    (computed by :func:`ugvbench.experiment.planning.make_plan`)."""
+    """The run matrix, what is already stored (in the store, or with --skip-bundled in a
+    bundle), and the estimated CPU and wall time (computed by
+    :func:`ugvbench.experiment.planning.make_plan`)."""
     from ugvbench.experiment.cost import CALIBRATION_SCENARIO, TimingsError, load_timings
     from ugvbench.experiment.planning import make_plan
     from ugvbench.experiment.store import ExperimentStore, StoreError
 
     if workers is not None and not 1 <= workers <= MAX_WORKERS:
         raise typer.BadParameter(f"must lie in [1, {MAX_WORKERS:,}]", param_hint="--workers")
-    check_paths(("--results", results), ("--timings", timings))
+    check_paths(("--results", results), ("--timings", timings), ("--skip-bundled", skip_bundled))
     spec, runs = planned(experiment, scale, seeds, algorithms, episodes)
     store = ExperimentStore(results, spec.name)
     try:
         store.check_schema()
         loaded = load_timings(timings)
+        held = _bundled(skip_bundled, spec.name)
     except (StoreError, TimingsError) as err:
         fail(err)
-    plan = make_plan(spec, scale, runs, store, loaded, workers or os.cpu_count() or 1)
+    plan = make_plan(spec, scale, runs, store, loaded, workers or os.cpu_count() or 1, held)
     table = Table(title=f"{spec.name} at {scale} scale")
     for col in ("variant", "algorithm", "seed", "episodes", "run id", "status", "est. CPU"):
         table.add_column(col)
@@ -209,6 +220,8 @@ def plan(
     if len(plan.rows) > PLAN_ROWS:
         console.print(f"(the first {PLAN_ROWS} of {len(plan.rows):,} runs shown)")
     summary = f"{len(plan.rows)} runs: {plan.complete} complete"
+    if skip_bundled is not None:
+        summary += f", {plan.bundled} held by the bundle {skip_bundled}"
     if plan.without_estimate < len(plan.rows):
         summary += (
             f"; still to run about {duration(plan.cpu_seconds)} of CPU time, "
@@ -266,17 +279,13 @@ def run_(
     ray_address: Annotated[
         str | None, typer.Option(help="Ray cluster HOST:PORT (default: start a local Ray).")
     ] = None,
-    skip_bundled: Annotated[
-        Path | None,
-        typer.Option(help="Skip the runs this bundle holds (e.g. results/paper), too."),
-    ] = None,
+    skip_bundled: SkipBundledOpt = None,
     checkpoint_every: CheckpointEveryOpt = DEFAULT_CHECKPOINT_EVERY,
     tensorboard: TensorBoardOpt = None,
 ) -> None:
     """Run an experiment's seeded sweep; resumes, skipping runs already stored (and, with
     --skip-bundled, those of a bundle: `export --add` adds the new ones to it), and resuming
     interrupted runs from their checkpoints."""
-    from ugvbench.evidence.bundle import bundled_run_ids
     from ugvbench.experiment.store import StoreError
     from ugvbench.experiment.sweep import run_sweep
 
@@ -290,7 +299,7 @@ def run_(
     spec, runs = planned(experiment, scale, seeds, algorithms, episodes)
     if skip_bundled is not None:
         try:
-            held = bundled_run_ids(skip_bundled, spec.name)
+            held = _bundled(skip_bundled, spec.name)
         except StoreError as err:
             fail(err)
         console.print(

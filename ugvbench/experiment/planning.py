@@ -13,13 +13,18 @@ from ugvbench.experiment.spec import ExperimentSpec, PlannedRun, ignored_overrid
 from ugvbench.experiment.store import ExperimentStore
 from ugvbench.experiment.sweep import classify
 
-__all__ = ["Plan", "PlanRow", "TimingsSource", "make_plan"]
+__all__ = ["BUNDLED", "Plan", "PlanRow", "TimingsSource", "make_plan"]
+
+#: The status of a run that a bundle holds and the store does not.
+BUNDLED = "bundled"
+#: The statuses of runs a sweep does not make again.
+DONE = ("complete", BUNDLED)
 
 
 @dataclass(frozen=True)
 class PlanRow:
-    """One planned run: its status in the store and its estimated CPU seconds (None: the
-    timings cannot price it)."""
+    """One planned run: its status in the store (``bundled`` where a bundle holds it and the
+    store does not) and its estimated CPU seconds (None: the timings cannot price it)."""
 
     run: PlannedRun
     status: str
@@ -58,6 +63,11 @@ class Plan:
         return sum(r.status == "complete" for r in self.rows)
 
     @property
+    def bundled(self) -> int:
+        """Runs a bundle holds that the store does not (``run --skip-bundled`` skips them)."""
+        return sum(r.status == BUNDLED for r in self.rows)
+
+    @property
     def without_estimate(self) -> int:
         """Runs the timings cannot price."""
         return sum(r.seconds is None for r in self.rows)
@@ -65,7 +75,7 @@ class Plan:
     def todo_seconds(self) -> list[float]:
         """The estimated CPU seconds of the runs still to make that have an estimate, longest
         first (the sweep's order)."""
-        left = [r.seconds for r in self.rows if r.status != "complete" and r.seconds is not None]
+        left = [r.seconds for r in self.rows if r.status not in DONE and r.seconds is not None]
         return sorted(left, reverse=True)
 
     @property
@@ -86,10 +96,16 @@ def make_plan(
     store: ExperimentStore,
     timings: dict[str, Any],
     workers: int,
+    bundled: frozenset[str] = frozenset(),
 ) -> Plan:
     """The plan of ``runs`` (``spec`` at ``scale``) against ``store``, priced by ``timings``
-    (:func:`ugvbench.experiment.cost.load_timings`) for ``workers`` parallel runs."""
+    (:func:`ugvbench.experiment.cost.load_timings`) for ``workers`` parallel runs; the run ids
+    in ``bundled`` (a bundle's, :func:`~ugvbench.evidence.bundle.bundled_run_ids`) count as
+    made where the store lacks them."""
     status = classify(runs, store)
+    for r in runs:
+        if r.run_id in bundled and status[r.run_id] != "complete":
+            status[r.run_id] = BUNDLED
     rows = [PlanRow(r, status[r.run_id], estimate_seconds(r, timings)) for r in runs]
     unpriced = [r.run for r in rows if r.seconds is None]
     pz = {r.run_id for r in unpriced if is_pettingzoo_scenario(r.config.scenario)}
