@@ -17,8 +17,8 @@ LOCK_FLAGS := --quiet --extra dev --extra ray --all-build-deps --allow-unsafe --
 EXPERIMENTS := main-comparison generalisation-1 generalisation-2 mobile-vs-fixed-bs ga-ablation reward-sensitivity ugv-scaling validation-spread
 RESULTS ?= results
 
-.PHONY: venv lock lock-upgrade check-lock test test-slow test-ray lint format bench figures report \
-	reproduce-small clean
+.PHONY: venv lock lock-upgrade check-lock test test-slow test-ray lint format docs-tables bench figures \
+	report reproduce-small clean
 
 # a new lock makes a new venv: packages of the old lock never linger
 $(LOCK_STAMP): $(LOCK)
@@ -71,6 +71,11 @@ reproduce-small: venv
 	for e in $(EXPERIMENTS); do $(BIN)/ugvbench run $$e --scale small --results $(RESULTS) || exit 1; done
 	$(BIN)/ugvbench status --results $(RESULTS)
 	$(BIN)/ugvbench report --results $(RESULTS) --scale small
+
+# the docs' tables of defaults (docs/environment.md, docs/algorithms.md), from the field
+# declarations; a test fails while they are stale
+docs-tables: venv
+	$(BIN)/python -m ugvbench.docs_tables
 
 bench: venv
 	$(BIN)/ugvbench bench env

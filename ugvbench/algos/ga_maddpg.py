@@ -37,8 +37,7 @@ with genome 0, which by default is the config's values.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Literal, get_args
 
 import numpy as np
 import torch
@@ -47,11 +46,16 @@ from ugvbench.algos.base import EnvSpec, UpdateRecord
 from ugvbench.algos.core import Batch
 from ugvbench.algos.ga import GeneticController
 from ugvbench.algos.maddpg import MADDPG, MADDPGConfig
+from ugvbench.fields import INT_MAX, REAL_MAX, FieldError, config_dataclass
+from ugvbench.fields import sourced as _f
 
 __all__ = ["FITNESSES", "GAMADDPG", "GENES", "SPREAD", "GAMADDPGConfig", "spread_population"]
 
 #: What weights a genome: the paper's update contribution, or an ablation (module docstring).
-FITNESSES = ("update", "return", "frozen", "random")
+Fitness = Literal["update", "return", "frozen", "random"]
+FITNESSES: tuple[str, ...] = get_args(Fitness)
+#: The crossovers of two parents (:mod:`ugvbench.algos.ga`).
+Crossover = Literal["uniform", "blend"]
 #: The genome's genes, in order: MADDPG's adaptable hyperparameters.
 GENES = ("actor_lr", "critic_lr", "tau", "batch_size", "noise_std")
 
@@ -80,69 +84,92 @@ def spread_population(
     return tuple(tuple(float(v) for v in row) for row in pop)
 
 
-@dataclass
+@config_dataclass
 class GAMADDPGConfig(MADDPGConfig):
     """GA-MADDPG: MADDPG's hyperparameters (Table 1 [P]) plus the genetic controller's."""
 
-    update_population_rate: int = 100  # [P Table 1] episodes per generation
-    measure_steps: int = 1  # [C] gradient steps a genome stays active before the next is measured
-    fitness: str = "update"  # [P 1] the contribution; ablations: FITNESSES
-    population: tuple[tuple[float, ...], ...] | None = None  # [C] None: SPREAD around the config
-    elite: int = 2  # [C] genomes that survive a generation unchanged
-    mutation_prob: float = 0.05  # [C] per gene; the paper: "a very low probability"
-    crossover: str = "uniform"  # [C, P 3.4 "exchanging a portion of chromosomes"] | "blend"
-    actor_lr_bounds: tuple[float, float] = (1e-5, 1e-2)  # [C]
-    critic_lr_bounds: tuple[float, float] = (1e-5, 1e-2)  # [C]
-    tau_bounds: tuple[float, float] = (1e-3, 0.1)  # [C]
-    batch_size_bounds: tuple[float, float] = (64, 1024)  # [C] integers
-    noise_std_bounds: tuple[float, float] = (0.01, 0.5)  # [C]
+    update_population_rate: int = _f(
+        100, "[P Table 1]", "Episodes per generation.", ge=1, le=INT_MAX
+    )
+    measure_steps: int = _f(
+        1,
+        "[C]",
+        "Gradient steps a genome stays active before the next is measured.",
+        ge=1,
+        le=INT_MAX,
+    )
+    fitness: Fitness = _f(
+        "update", "[P 1]", "What weights a genome: the update contribution, or an ablation."
+    )
+    population: tuple[tuple[float, ...], ...] | None = _f(
+        None,
+        "[C]",
+        "Initial genomes in GENES order, within the *_bounds; None: SPREAD around the config.",
+    )
+    elite: int = _f(
+        2,
+        "[C]",
+        "Genomes that survive a generation unchanged (fewer than the genomes).",
+        ge=0,
+        le=INT_MAX,
+    )
+    mutation_prob: float = _f(
+        0.05,
+        "[C]",
+        'Mutation probability per gene; the paper: "a very low probability".',
+        ge=0,
+        le=1,
+    )
+    crossover: Crossover = _f(
+        "uniform", '[C, P 3.4 "exchanging a portion of chromosomes"]', "Crossover of two parents."
+    )
+    actor_lr_bounds: tuple[float, float] = _f(
+        (1e-5, 1e-2), "[C]", "(low, high) of actor_lr: 0 < low < high."
+    )
+    critic_lr_bounds: tuple[float, float] = _f(
+        (1e-5, 1e-2), "[C]", "(low, high) of critic_lr: 0 < low < high."
+    )
+    tau_bounds: tuple[float, float] = _f((1e-3, 0.1), "[C]", "(low, high) of tau: 0 < low < high.")
+    batch_size_bounds: tuple[float, float] = _f(
+        (64, 1024), "[C]", "(low, high) of batch_size: integers, 0 < low < high."
+    )
+    noise_std_bounds: tuple[float, float] = _f(
+        (0.01, 0.5), "[C]", "(low, high) of noise_std: 0 < low < high."
+    )
 
     def __post_init__(self) -> None:
-        super().__post_init__()
-        if int(self.update_population_rate) != self.update_population_rate or (
-            self.update_population_rate < 1
-        ):
-            raise ValueError(
-                f"update_population_rate: must be an integer >= 1, got "
-                f"{self.update_population_rate}"
-            )
-        if int(self.measure_steps) != self.measure_steps or self.measure_steps < 1:
-            raise ValueError(f"measure_steps: must be an integer >= 1, got {self.measure_steps}")
-        if self.fitness not in FITNESSES:
-            raise ValueError(f"fitness: must be one of {FITNESSES}, got {self.fitness!r}")
+        """The checks across fields: bounds, the config within them, the population."""
         for gene in GENES:
             lo, hi = getattr(self, f"{gene}_bounds")
-            if not 0 < lo < hi:
-                raise ValueError(f"{gene}_bounds: need 0 < low < high, got {(lo, hi)}")
+            if not 0 < lo < hi <= REAL_MAX:
+                raise FieldError(f"{gene}_bounds", f"need 0 < low < high <= 1e9, got {(lo, hi)}")
         lo, hi = self.batch_size_bounds
         if lo != round(lo) or hi != round(hi):
-            raise ValueError(f"batch_size_bounds: must be integers, got {(lo, hi)}")
+            raise FieldError("batch_size_bounds", f"must be integers, got {(lo, hi)}")
         if self.population is None:
             centre = tuple(float(getattr(self, g)) for g in GENES)
             for gene, value, (lo, hi) in zip(GENES, centre, self.bounds, strict=True):
                 if not lo <= value <= hi:  # genome 0 is the config: a clip would hide it
-                    raise ValueError(
-                        f"{gene}: {value:g} lies outside {gene}_bounds {(lo, hi)}, so genome 0 "
-                        f"would not be the config; set {gene} within them or widen "
-                        f"{gene}_bounds"
+                    raise FieldError(
+                        gene,
+                        f"{value:g} lies outside {gene}_bounds {(lo, hi)}, so genome 0 would not "
+                        f"be the config; set {gene} within them or widen {gene}_bounds",
                     )
             self.population = spread_population(centre, self.bounds)
         self.population = tuple(tuple(float(v) for v in g) for g in self.population)
         pop = np.array(self.population)
         low, high = np.array(self.bounds).T
         if pop.ndim != 2 or pop.shape[1] != len(GENES) or len(pop) < 2:
-            raise ValueError(f"population: needs at least 2 genomes of {GENES}, got {pop.shape}")
+            raise FieldError("population", f"needs at least 2 genomes of {GENES}, got {pop.shape}")
         if np.any(pop < low) or np.any(pop > high):
-            raise ValueError("population: every genome must lie within the *_bounds")
+            raise FieldError("population", "every genome must lie within the *_bounds")
         b = pop[:, GENES.index("batch_size")]
         if np.any(b != np.rint(b)):
-            raise ValueError("population: batch sizes must be integers")
-        if int(self.elite) != self.elite or not 0 <= self.elite < len(pop):
-            raise ValueError(f"elite: must be an integer in [0, {len(pop) - 1}], got {self.elite}")
-        if not 0.0 <= self.mutation_prob <= 1.0:
-            raise ValueError(f"mutation_prob: must lie in [0, 1], got {self.mutation_prob}")
-        if self.crossover not in ("uniform", "blend"):
-            raise ValueError(f"crossover: must be 'uniform' or 'blend', got {self.crossover!r}")
+            raise FieldError("population", "batch sizes must be integers")
+        if not self.elite < len(pop):
+            raise FieldError(
+                "elite", f"must be an integer in [0, {len(pop) - 1}], got {self.elite}"
+            )
 
     @property
     def bounds(self) -> tuple[tuple[float, float], ...]:

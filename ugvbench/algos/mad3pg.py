@@ -35,7 +35,6 @@ with gamma^k. Like D4PG, the n-step return is not corrected for being off-policy
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -47,28 +46,43 @@ from ugvbench.algos.core.nstep import NStepBatch, NStepReplayBuffer
 from ugvbench.algos.core.replay import Batch
 from ugvbench.algos.core.training import agent_rewards
 from ugvbench.algos.maddpg import MADDPG, MADDPGConfig
+from ugvbench.fields import REAL_MAX, FieldError, config_dataclass
+from ugvbench.fields import sourced as _f
 
 __all__ = ["MAD3PG", "MAD3PGConfig", "categorical_projection"]
 
 
-@dataclass
+@config_dataclass
 class MAD3PGConfig(MADDPGConfig):
     """MAD3PG hyperparameters: MADDPG's (Table 1 [P]) plus the categorical critic's support and
-    the n-step return. [D] = Barth-Maron et al. 2018 / deepmind/acme D4PGConfig."""
+    the n-step return. [R D4PG] = Barth-Maron et al. 2018 / deepmind/acme D4PGConfig."""
 
-    v_min: float = -300.0  # [C] lowest atom: a long-run -3 per step (module docstring)
-    v_max: float = 300.0  # [C] highest atom: a long-run +3 per step (module docstring)
-    n_atoms: int = 51  # [D] (C51's 51 atoms)
-    n_step: int = 5  # [D] D4PG's N = 5 (acme D4PGConfig.n_step = 5); 1: one-step targets
+    v_min: float = _f(
+        -300.0,
+        "[C]",
+        "Lowest atom: a long-run -3 per step (module docstring).",
+        ge=-REAL_MAX,
+        le=REAL_MAX,
+    )
+    v_max: float = _f(
+        300.0,
+        "[C]",
+        "Highest atom: a long-run +3 per step (module docstring).",
+        ge=-REAL_MAX,
+        le=REAL_MAX,
+    )
+    n_atoms: int = _f(51, "[R D4PG]", "Atoms of the support (C51's 51).", ge=2, le=1_001)
+    n_step: int = _f(
+        5,
+        "[R D4PG]",
+        "Steps of the n-step return: D4PG's N = 5 (acme D4PGConfig.n_step = 5); 1: one-step.",
+        ge=1,
+        le=1_000,
+    )
 
     def __post_init__(self) -> None:
-        super().__post_init__()
         if not self.v_min < self.v_max:
-            raise ValueError(f"v_min: must be below v_max, got {self.v_min} >= {self.v_max}")
-        if self.n_atoms < 2:
-            raise ValueError(f"n_atoms: must be at least 2, got {self.n_atoms}")
-        if self.n_step < 1:
-            raise ValueError(f"n_step: must be at least 1, got {self.n_step}")
+            raise FieldError("v_min", f"must be below v_max, got {self.v_min:g} >= {self.v_max:g}")
 
 
 def categorical_projection(

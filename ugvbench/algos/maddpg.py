@@ -20,7 +20,6 @@ one round of updates.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, replace
 from typing import ClassVar
 
 import numpy as np
@@ -40,57 +39,76 @@ from ugvbench.algos.core import (
     set_lr,
     soft_update,
 )
+from ugvbench.fields import INT_MAX, REAL_MAX, config_dataclass
+from ugvbench.fields import sourced as _f
 
 __all__ = ["MADDPG", "ActorCriticConfig", "MADDPGConfig"]
 
 
-@dataclass
+@config_dataclass
 class ActorCriticConfig:
     """What every off-policy actor-critic here shares (MADDPG and its variants, MASAC).
-    Defaults: the paper's Table 1 [P], else openai/maddpg [O]."""
+    Defaults: the paper's Table 1 [P], else openai/maddpg [R openai/maddpg]."""
 
-    actor_lr: float = 1e-4  # [P Table 1] (openai/maddpg: 1e-2)
-    critic_lr: float = 1e-4  # [P Table 1]
-    gamma: float = 0.99  # [P Table 1]
-    tau: float = 0.01  # [O] polyak 1 - 1e-2
-    batch_size: int = 512  # [P Table 1] (openai/maddpg: 1024)
-    buffer_size: int = 1_000_000  # [P Table 1]
-    hidden: int = 64  # [P Table 1]
-    layers: int = 2  # [P Table 1]
-    update_every: int = 100  # [P Table 1, O] environment transitions per gradient step
-    learning_starts: int = 512 * 25  # [O] batch x max episode length
-    grad_clip: float = 0.5  # [O]
+    actor_lr: float = _f(
+        1e-4, "[P Table 1]", "Actors' Adam rate (openai/maddpg: 1e-2).", gt=0, le=1
+    )
+    critic_lr: float = _f(1e-4, "[P Table 1]", "Critics' Adam rate.", gt=0, le=1)
+    gamma: float = _f(0.99, "[P Table 1]", "Discount.", ge=0, le=1)
+    tau: float = _f(
+        0.01, "[R openai/maddpg]", "Polyak rate of the targets (polyak 1 - 1e-2).", gt=0, le=1
+    )
+    batch_size: int = _f(
+        512, "[P Table 1]", "Minibatch, transitions (openai/maddpg: 1024).", ge=1, le=65_536
+    )
+    buffer_size: int = _f(1_000_000, "[P Table 1]", "Replay capacity, transitions.", ge=1, le=10**7)
+    hidden: int = _f(64, "[P Table 1]", "Units per hidden layer.", ge=1, le=1_024)
+    layers: int = _f(2, "[P Table 1]", "Hidden layers.", ge=1, le=8)
+    update_every: int = _f(
+        100,
+        "[P Table 1, R openai/maddpg]",
+        "Environment transitions per gradient step.",
+        ge=1,
+        le=INT_MAX,
+    )
+    learning_starts: int = _f(
+        512 * 25,
+        "[R openai/maddpg]",
+        "Transitions in the replay before the first gradient step: batch x max episode length.",
+        ge=0,
+        le=INT_MAX,
+    )
+    grad_clip: float = _f(
+        0.5, "[R openai/maddpg]", "Gradient-norm clip, per network.", gt=0, le=REAL_MAX
+    )
 
-    def __post_init__(self) -> None:
-        for name in ("batch_size", "buffer_size", "hidden", "layers", "update_every"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name}: must be at least 1, got {getattr(self, name)}")
-        for name in ("actor_lr", "critic_lr", "tau", "grad_clip"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: must be positive, got {getattr(self, name)}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"gamma: must lie in [0, 1], got {self.gamma}")
-        if self.learning_starts < 0:
-            raise ValueError(f"learning_starts: must not be negative, got {self.learning_starts}")
 
-
-@dataclass
+@config_dataclass
 class MADDPGConfig(ActorCriticConfig):
-    """MADDPG hyperparameters: the shared ones, openai/maddpg's actor regulariser [O] and the
+    """MADDPG hyperparameters: the shared ones, openai/maddpg's actor regulariser and the
     exploration noise. Every deterministic-actor method (GA-MADDPG, MATD3, MAD3PG, R-MADDPG,
     RMATD3) inherits them, the critic's rate included."""
 
-    # [D] DDPG (Lillicrap et al. 2015, sec. 7): the critic learns ten times as fast as the actor,
+    # DDPG (Lillicrap et al. 2015, sec. 7): the critic learns ten times as fast as the actor,
     # whose rate is Table 1's 1e-4: two timescales, so that the critic tracks the policy it
     # judges (docs/algorithms.md, "The critic's rate"; at 1e-4 the actors collapse, issue 13)
-    critic_lr: float = 1e-3
-    actor_reg: float = 1e-3  # [O] penalty on the actor's pre-activation
-    noise_std: float = 0.1  # [C] Gaussian exploration on the [-1, 1] action box
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.noise_std < 0:
-            raise ValueError(f"noise_std: must not be negative, got {self.noise_std}")
+    critic_lr: float = _f(
+        1e-3,
+        "[R DDPG sec. 7]",
+        "Critics' Adam rate: ten times the actors' (docs/algorithms.md, \"The critic's rate\").",
+        gt=0,
+        le=1,
+    )
+    actor_reg: float = _f(
+        1e-3,
+        "[R openai/maddpg]",
+        "Penalty on the actor's pre-activation.",
+        ge=-REAL_MAX,
+        le=REAL_MAX,
+    )
+    noise_std: float = _f(
+        0.1, "[C]", "Std of the Gaussian exploration on the [-1, 1] action box.", ge=0, le=REAL_MAX
+    )
 
 
 class MADDPG(OffPolicyLearner):
@@ -114,7 +132,7 @@ class MADDPG(OffPolicyLearner):
     def __init__(self, spec: EnvSpec, config: MADDPGConfig, seed: int) -> None:
         if spec.discrete:
             raise ValueError(f"{self.name} needs continuous actions (continuous_actions=True)")
-        super().__init__(spec, replace(config), seed)  # a copy: hyperparameters may change
+        super().__init__(spec, copy.copy(config), seed)  # a copy: hyperparameters may change
         c, a = self.config, spec.n_agents
         self.n_critics = self.critics_per_agent * a
         self.actor, self.critic = self.make_networks()

@@ -41,9 +41,10 @@ PyTorch's default initialisation instead of orthogonal, except the action-mean l
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -55,6 +56,11 @@ from ugvbench.algos.base import EnvSpec, Learner, UpdateRecord
 from ugvbench.algos.core import StackedMLP, adam, clip_grad_norm_per_net, masked_mean
 from ugvbench.algos.core.rollout import Rollout, RolloutBuffer, gae
 from ugvbench.algos.core.value_norm import ValueNorm
+from ugvbench.fields import REAL_MAX, config_dataclass
+from ugvbench.fields import sourced as _f
+
+#: The source of most defaults: the reference code.
+_ON = "[R marlbenchmark/on-policy]"
 
 __all__ = [
     "MAPPO",
@@ -66,54 +72,65 @@ __all__ = [
 ]
 
 
-@dataclass
+@config_dataclass
 class MAPPOConfig:
-    """MAPPO hyperparameters. [R]: marlbenchmark/on-policy (config.py and its MPE training
-    scripts, train_mpe_*.sh); [P]: the paper's Table 1; [C]: ours."""
+    """MAPPO hyperparameters. [R marlbenchmark/on-policy]: its config.py and its MPE training
+    scripts, train_mpe_*.sh; [P]: the paper's Table 1; [C]: ours."""
 
-    actor_lr: float = 7e-4  # [R train_mpe_*.sh] (Table 1's 1e-4 is the off-policy setting)
-    critic_lr: float = 7e-4  # [R train_mpe_*.sh]
-    adam_eps: float = 1e-5  # [R] opti_eps
-    gamma: float = 0.99  # [P Table 1, R]
-    gae_lambda: float = 0.95  # [R]
-    ppo_epoch: int = 10  # [R] train_mpe_spread.sh (cooperative navigation; config.py: 15)
-    num_mini_batch: int = 1  # [R] the MPE scripts
-    clip_param: float = 0.2  # [R]
-    entropy_coef: float = 0.01  # [R]
-    value_loss_coef: float = 1.0  # [R]
-    clip_value_loss: bool = True  # [R] use_clipped_value_loss
-    huber_delta: float | None = 10.0  # [R] use_huber_loss; None: squared error (0.5 e^2)
-    max_grad_norm: float = 10.0  # [R]
-    hidden: int = 64  # [P Table 1, R]
-    layers: int = 2  # [P Table 1, R] (fc1 plus layer_N = 1)
-    discrete_actions: bool = False  # [C] Gaussian actions; True: a categorical policy over
-    # the environment's moves (the reference's MPE runs are discrete)
-    init_log_std: float = 0.0  # [R] DiagGaussian's log-std starts at 0 (sigma = 1)
-    output_gain: float = 0.01  # [R] gain of the action-mean layer's initial weights
-    value_norm_beta: float = 0.99999  # [R] ValueNorm
-
-    def __post_init__(self) -> None:
-        for name in ("ppo_epoch", "num_mini_batch", "hidden", "layers"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name}: must be an integer of at least 1, got {value!r}")
-        for name in ("actor_lr", "critic_lr", "adam_eps", "max_grad_norm", "output_gain"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: must be positive, got {getattr(self, name)}")
-        for name in ("gamma", "gae_lambda"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name}: must lie in [0, 1], got {getattr(self, name)}")
-        if not 0.0 < self.clip_param < 1.0:
-            raise ValueError(f"clip_param: must lie in (0, 1), got {self.clip_param}")
-        for name in ("entropy_coef", "value_loss_coef"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name}: must not be negative, got {getattr(self, name)}")
-        if self.huber_delta is not None and not self.huber_delta > 0:
-            raise ValueError(f"huber_delta: must be positive or None, got {self.huber_delta}")
-        if not math.isfinite(self.init_log_std):
-            raise ValueError(f"init_log_std: must be finite, got {self.init_log_std}")
-        if not 0.0 < self.value_norm_beta < 1.0:
-            raise ValueError(f"value_norm_beta: must lie in (0, 1), got {self.value_norm_beta}")
+    actor_lr: float = _f(
+        7e-4,
+        "[R marlbenchmark/on-policy train_mpe_*.sh]",
+        "Actors' Adam rate (Table 1's 1e-4 is the off-policy setting).",
+        gt=0,
+        le=1,
+    )
+    critic_lr: float = _f(
+        7e-4, "[R marlbenchmark/on-policy train_mpe_*.sh]", "Critics' Adam rate.", gt=0, le=1
+    )
+    adam_eps: float = _f(1e-5, _ON, "Adam's epsilon (opti_eps).", gt=0, le=REAL_MAX)
+    gamma: float = _f(0.99, f"[P Table 1, {_ON[1:]}", "Discount.", ge=0, le=1)
+    gae_lambda: float = _f(0.95, _ON, "GAE's lambda.", ge=0, le=1)
+    ppo_epoch: int = _f(
+        10,
+        _ON,
+        "PPO epochs per rollout: train_mpe_spread.sh (cooperative navigation; config.py: 15).",
+        ge=1,
+        le=1_000,
+    )
+    num_mini_batch: int = _f(1, _ON, "Minibatches per epoch (the MPE scripts).", ge=1, le=1_024)
+    clip_param: float = _f(0.2, _ON, "PPO's ratio clip.", gt=0, lt=1)
+    entropy_coef: float = _f(0.01, _ON, "Weight of the entropy bonus.", ge=0, le=REAL_MAX)
+    value_loss_coef: float = _f(1.0, _ON, "Weight of the value loss.", ge=0, le=REAL_MAX)
+    clip_value_loss: bool = _f(True, _ON, "Clip the value loss (use_clipped_value_loss).")
+    huber_delta: float | None = _f(
+        10.0,
+        _ON,
+        "Huber loss delta of the value loss (use_huber_loss); None: squared error (0.5 e^2).",
+        gt=0,
+        le=REAL_MAX,
+    )
+    max_grad_norm: float = _f(10.0, _ON, "Gradient-norm clip, per network.", gt=0, le=REAL_MAX)
+    hidden: int = _f(64, f"[P Table 1, {_ON[1:]}", "Units per hidden layer.", ge=1, le=1_024)
+    layers: int = _f(
+        2, f"[P Table 1, {_ON[1:]}", "Hidden layers (fc1 plus layer_N = 1).", ge=1, le=8
+    )
+    discrete_actions: bool = _f(
+        False,
+        "[C]",
+        "False: Gaussian actions; True: a categorical policy over the environment's moves (the "
+        "reference's MPE runs are discrete).",
+    )
+    init_log_std: float = _f(
+        0.0,
+        _ON,
+        "Initial log-std of the Gaussian (DiagGaussian: 0, sigma = 1).",
+        ge=-REAL_MAX,
+        le=REAL_MAX,
+    )
+    output_gain: float = _f(
+        0.01, _ON, "Gain of the action-mean layer's initial weights.", gt=0, le=REAL_MAX
+    )
+    value_norm_beta: float = _f(0.99999, _ON, "ValueNorm's running-mean decay.", gt=0, lt=1)
 
 
 def gaussian_log_prob(u: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
@@ -167,7 +184,7 @@ class MAPPO(Learner):
             raise ValueError(
                 f"{self.name} with discrete_actions={config.discrete_actions} needs {kind} actions"
             )
-        super().__init__(spec, replace(config), seed)
+        super().__init__(spec, copy.copy(config), seed)
         c, a = self.config, spec.n_agents
         self.build_networks()
         self.log_std = nn.Parameter(torch.full((a, spec.act_dim), float(c.init_log_std)))

@@ -33,7 +33,6 @@ depend on torch's global random state.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -43,33 +42,45 @@ import torch.nn.functional as F
 from ugvbench.algos.base import EnvSpec
 from ugvbench.algos.core import Batch, SplitInput, adam, agent_rewards, set_lr, twin_min
 from ugvbench.algos.maddpg import MADDPG, ActorCriticConfig
+from ugvbench.fields import REAL_MAX, config_dataclass
+from ugvbench.fields import sourced as _f
 
 __all__ = ["LOG_STD_MAX", "LOG_STD_MIN", "MASAC", "MASACConfig", "tanh_gaussian_log_prob"]
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # haarnoja/sac's clamp of the actor's log-std
 
 
-@dataclass
+@config_dataclass
 class MASACConfig(ActorCriticConfig):
     """MASAC hyperparameters: the shared off-policy ones ([P] the paper's Table 1 for the
-    learning rates 1e-4 (SAC: 3e-4), minibatch 512 (SAC: 256), hidden 64 (SAC: 256); [O]
+    learning rates 1e-4 (SAC: 3e-4), minibatch 512 (SAC: 256), hidden 64 (SAC: 256);
     openai/maddpg's cadence and gradient clipping at 0.5, as MADDPG here for a like-for-like
-    comparison (SAC: none)) and SAC's [S] (Haarnoja et al. 2018, reference code haarnoja/sac
-    and softlearning)."""
+    comparison (SAC: none)) and SAC's [R SAC] (Haarnoja et al. 2018, reference code
+    haarnoja/sac and softlearning)."""
 
-    tau: float = 0.005  # [S] target smoothing coefficient
-    alpha_lr: float = 1e-4  # [P Table 1]: SAC uses one learning rate for all three losses
-    init_alpha: float = 1.0  # [S] log_alpha starts at 0 (softlearning; also BenchMARL's MASAC)
-    target_entropy: float | None = None  # [S] None: -|A_i| = -act_dim ("auto")
-    autotune: bool = True  # [S] learn alpha; False keeps alpha = init_alpha
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        for name in ("alpha_lr", "init_alpha"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: must be positive, got {getattr(self, name)}")
-        if self.target_entropy is not None and not math.isfinite(self.target_entropy):
-            raise ValueError(f"target_entropy: must be finite or None, got {self.target_entropy}")
+    tau: float = _f(0.005, "[R SAC]", "Target smoothing coefficient.", gt=0, le=1)
+    alpha_lr: float = _f(
+        1e-4,
+        "[P Table 1]",
+        "Temperature's Adam rate: SAC uses one learning rate for all three losses.",
+        gt=0,
+        le=1,
+    )
+    init_alpha: float = _f(
+        1.0,
+        "[R SAC]",
+        "Initial temperature: log_alpha starts at 0 (softlearning; also BenchMARL's MASAC).",
+        gt=0,
+        le=REAL_MAX,
+    )
+    target_entropy: float | None = _f(
+        None,
+        "[R SAC]",
+        'Entropy target of the temperature; None: -|A_i| = -act_dim ("auto").',
+        ge=-REAL_MAX,
+        le=REAL_MAX,
+    )
+    autotune: bool = _f(True, "[R SAC]", "Learn alpha; False keeps alpha = init_alpha.")
 
 
 def tanh_gaussian_log_prob(

@@ -21,7 +21,6 @@ The stacked critic holds 2A networks: 0..A-1 are Q^1 of each agent, A..2A-1 are 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import ClassVar
 
 import torch
@@ -29,29 +28,43 @@ import torch
 from ugvbench.algos.core import Batch, SplitInput, agent_rewards, twin_min
 from ugvbench.algos.maddpg import MADDPG, MADDPGConfig
 from ugvbench.algos.td3 import TD3Updates
+from ugvbench.fields import INT_MAX, REAL_MAX, config_dataclass
+from ugvbench.fields import sourced as _f
+
+#: The source of the TD3 settings: the reference code.
+_TD3 = "[R JohannesAck/MATD3implementation]"
 
 __all__ = ["MATD3", "MATD3Config"]
 
 
-@dataclass
+@config_dataclass
 class MATD3Config(MADDPGConfig):
     """MATD3 hyperparameters: MADDPG's (paper Table 1 [P]) plus TD3's. [R]: the reference code
     JohannesAck/MATD3implementation (train.py), whose values are TD3's (Fujimoto 2018); there
     the smoothing is behind a flag (``--use-critic-noise``), here it is always on, and the
     smoothed action is clipped to the box as in TD3."""
 
-    policy_noise: float = 0.2  # [R] --critic-action-noise-stddev; TD3 policy_noise
-    noise_clip: float = 0.5  # [R] --action-noise-clip; TD3 noise_clip
-    policy_delay: int = 2  # [R] --policy-update-rate; TD3 policy_freq
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if not self.policy_noise >= 0:
-            raise ValueError(f"policy_noise: must not be negative, got {self.policy_noise}")
-        if not self.noise_clip >= 0:
-            raise ValueError(f"noise_clip: must not be negative, got {self.noise_clip}")
-        if int(self.policy_delay) != self.policy_delay or self.policy_delay < 1:
-            raise ValueError(f"policy_delay: must be an integer >= 1, got {self.policy_delay}")
+    policy_noise: float = _f(
+        0.2,
+        _TD3,
+        "Std of the target policy smoothing (--critic-action-noise-stddev; TD3 policy_noise).",
+        ge=0,
+        le=REAL_MAX,
+    )
+    noise_clip: float = _f(
+        0.5,
+        _TD3,
+        "Clip of the smoothing noise (--action-noise-clip; TD3 noise_clip).",
+        ge=0,
+        le=REAL_MAX,
+    )
+    policy_delay: int = _f(
+        2,
+        _TD3,
+        "Critic steps per actor and target update (--policy-update-rate; TD3 policy_freq).",
+        ge=1,
+        le=INT_MAX,
+    )
 
 
 class MATD3(TD3Updates, MADDPG):

@@ -51,7 +51,6 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, replace
 from typing import ClassVar
 
 import numpy as np
@@ -61,6 +60,11 @@ import torch.nn.functional as F
 from ugvbench.algos.base import EnvSpec, OffPolicyLearner
 from ugvbench.algos.core import Batch, ReplayBuffer, StackedMLP, adam
 from ugvbench.algos.core.mixers import QMixer
+from ugvbench.fields import INT_MAX, REAL_MAX, config_dataclass
+from ugvbench.fields import sourced as _f
+
+#: The source of the QMIX defaults: the reference code.
+_Q = "[R oxwhirl/pymarl]"
 
 __all__ = ["MQMIX", "MQMIXConfig", "double_mellowmax", "mellowmax", "mellowmax_policy"]
 
@@ -104,57 +108,75 @@ def double_mellowmax(online: torch.Tensor, target: torch.Tensor, omega: float) -
     return (mellowmax_policy(online, omega) * target).sum(-1)
 
 
-@dataclass
+@config_dataclass
 class MQMIXConfig:
-    """MQMIX hyperparameters. [P]: the paper's Table 1; [Q]: QMIX as oxwhirl/pymarl runs it
-    (qmix.yaml, default.yaml); [C]: ours."""
+    """MQMIX hyperparameters. [P]: the paper's Table 1; [R oxwhirl/pymarl]: QMIX as pymarl
+    runs it (qmix.yaml, default.yaml); [C]: ours."""
 
-    lr: float = 1e-4  # [P Table 1] (pymarl: 5e-4 with RMSprop)
-    gamma: float = 0.99  # [P Table 1, Q]
-    batch_size: int = 512  # [P Table 1] transitions (pymarl: 32 episodes)
-    buffer_size: int = 1_000_000  # [P Table 1] transitions (pymarl: 5000 episodes)
-    hidden: int = 64  # [P Table 1, Q] utility MLP width (pymarl: rnn_hidden_dim 64)
-    layers: int = 2  # [P Table 1]
-    update_every: int = 100  # [P Table 1] environment transitions per gradient step
-    learning_starts: int = 512 * 25  # [P] batch x max episode length
-    grad_clip: float = 10.0  # [Q] grad_norm_clip, over all parameters together
-    omega: float = 10.0  # [C] mellowmax parameter (inf: pymarl's double-Q max)
-    target_update_every: int = 200  # [Q] gradient steps between hard copies (pymarl: 200
-    #   episodes at one gradient step per episode)
-    epsilon_start: float = 1.0  # [Q]
-    epsilon_finish: float = 0.05  # [Q]
-    epsilon_anneal: int = 50_000  # [Q] epsilon_anneal_time, environment transitions
-    mixing_embed: int = 32  # [Q] mixing_embed_dim
-    hypernet_layers: int = 2  # [Q]
-    hypernet_embed: int = 64  # [Q]
-
-    def __post_init__(self) -> None:
-        for name in (
-            "batch_size",
-            "buffer_size",
-            "hidden",
-            "layers",
-            "update_every",
-            "target_update_every",
-            "epsilon_anneal",
-            "mixing_embed",
-            "hypernet_embed",
-        ):
-            value = getattr(self, name)
-            if int(value) != value or value < 1:
-                raise ValueError(f"{name}: must be an integer >= 1, got {value}")
-        for name in ("lr", "grad_clip", "omega"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: must be positive, got {getattr(self, name)}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"gamma: must lie in [0, 1], got {self.gamma}")
-        for name in ("epsilon_start", "epsilon_finish"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name}: must lie in [0, 1], got {getattr(self, name)}")
-        if self.learning_starts < 0:
-            raise ValueError(f"learning_starts: must not be negative, got {self.learning_starts}")
-        if self.hypernet_layers not in (1, 2):
-            raise ValueError(f"hypernet_layers: must be 1 or 2, got {self.hypernet_layers}")
+    lr: float = _f(1e-4, "[P Table 1]", "Adam rate (pymarl: 5e-4 with RMSprop).", gt=0, le=1)
+    gamma: float = _f(0.99, f"[P Table 1, {_Q[1:]}", "Discount.", ge=0, le=1)
+    batch_size: int = _f(
+        512, "[P Table 1]", "Minibatch, transitions (pymarl: 32 episodes).", ge=1, le=65_536
+    )
+    buffer_size: int = _f(
+        1_000_000,
+        "[P Table 1]",
+        "Replay capacity, transitions (pymarl: 5000 episodes).",
+        ge=1,
+        le=10**7,
+    )
+    hidden: int = _f(
+        64,
+        f"[P Table 1, {_Q[1:]}",
+        "Utility MLP width (pymarl: rnn_hidden_dim 64).",
+        ge=1,
+        le=1_024,
+    )
+    layers: int = _f(2, "[P Table 1]", "Hidden layers of each utility MLP.", ge=1, le=8)
+    update_every: int = _f(
+        100, "[P Table 1]", "Environment transitions per gradient step.", ge=1, le=INT_MAX
+    )
+    learning_starts: int = _f(
+        512 * 25,
+        "[P]",
+        "Transitions in the replay before the first gradient step: batch x max episode length.",
+        ge=0,
+        le=INT_MAX,
+    )
+    grad_clip: float = _f(
+        10.0,
+        _Q,
+        "Gradient-norm clip over all parameters together (grad_norm_clip).",
+        gt=0,
+        le=REAL_MAX,
+    )
+    omega: float = _f(
+        10.0,
+        "[C]",
+        "Mellowmax parameter; inf gives pymarl's double-Q max.",
+        gt=0,
+        allow_inf_nan=True,
+    )
+    target_update_every: int = _f(
+        200,
+        _Q,
+        "Gradient steps between hard target copies (pymarl: 200 episodes at one gradient step "
+        "per episode).",
+        ge=1,
+        le=INT_MAX,
+    )
+    epsilon_start: float = _f(1.0, _Q, "Initial exploration rate.", ge=0, le=1)
+    epsilon_finish: float = _f(0.05, _Q, "Final exploration rate.", ge=0, le=1)
+    epsilon_anneal: int = _f(
+        50_000,
+        _Q,
+        "Environment transitions of the linear anneal (epsilon_anneal_time).",
+        ge=1,
+        le=INT_MAX,
+    )
+    mixing_embed: int = _f(32, _Q, "Mixer width (mixing_embed_dim).", ge=1, le=1_024)
+    hypernet_layers: int = _f(2, _Q, "Layers of the hypernetworks.", ge=1, le=2)
+    hypernet_embed: int = _f(64, _Q, "Hypernetwork width.", ge=1, le=1_024)
 
 
 class MQMIX(OffPolicyLearner):
@@ -169,7 +191,7 @@ class MQMIX(OffPolicyLearner):
     def __init__(self, spec: EnvSpec, config: MQMIXConfig, seed: int) -> None:
         if not spec.discrete:
             raise ValueError(f"{self.name} needs discrete actions (continuous_actions=False)")
-        super().__init__(spec, replace(config), seed)
+        super().__init__(spec, copy.copy(config), seed)
         c, a = self.config, spec.n_agents
         self.agent = StackedMLP(
             a, spec.max_obs_dim, spec.n_actions, c.hidden, c.layers, spec.obs_dims

@@ -33,6 +33,8 @@ from ugvbench.algos.base import EnvSpec, FixedPolicy
 from ugvbench.algos.scripted_policy import ScriptedNavigator, best_assignment
 from ugvbench.env.config import CommNavConfig
 from ugvbench.env.radio import RadioModel
+from ugvbench.fields import REAL_MAX, config_dataclass
+from ugvbench.fields import sourced as _f
 
 __all__ = [
     "BSAway",
@@ -123,17 +125,12 @@ def _steer(goal: np.ndarray, pos: np.ndarray, vel: np.ndarray, gain: float, damp
     return np.clip(gain * (goal - pos) - damping * vel, -1.0, 1.0)
 
 
-@dataclass
+@config_dataclass
 class CommSeekerConfig:
     """The PD gains of the scripted navigator (issue 13); the plan comes from the scenario."""
 
-    gain: float = 3.0
-    damping: float = 1.0
-
-    def __post_init__(self) -> None:
-        for name in ("gain", "damping"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name}: must not be negative, got {getattr(self, name)}")
+    gain: float = _f(3.0, "[C] issue 13", "k_p, per km of error.", ge=0, le=REAL_MAX)
+    damping: float = _f(1.0, "[C] issue 13", "k_d, per km/s of velocity.", ge=0, le=REAL_MAX)
 
 
 class CommSeeker(FixedPolicy):
@@ -175,7 +172,7 @@ class CommSeeker(FixedPolicy):
         return out
 
 
-@dataclass
+@config_dataclass
 class BSAwayConfig(CommSeekerConfig):
     """As the comm seeker's."""
 
@@ -187,22 +184,15 @@ class BSAway(CommSeeker):
     away: ClassVar[bool] = True
 
 
-@dataclass
+@config_dataclass
 class NavigatorBSConfig:
     """The scripted navigator's gains; the BS's candidate parks are a grid of this many points
     a side over the area."""
 
-    gain: float = 3.0
-    damping: float = 1.0
-    bs_grid: int = 9
+    gain: float = _f(3.0, "[C] issue 13", "k_p, per km of error.", ge=0, le=REAL_MAX)
+    damping: float = _f(1.0, "[C] issue 13", "k_d, per km/s of velocity.", ge=0, le=REAL_MAX)
+    bs_grid: int = _f(9, "[C]", "Candidate BS parks a side of the grid over the area.", ge=2, le=25)
     bs_follows: ClassVar[bool] = True  # the navigator's BS moves (this class steers it)
-
-    def __post_init__(self) -> None:
-        for name in ("gain", "damping"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name}: must not be negative, got {getattr(self, name)}")
-        if not 2 <= self.bs_grid <= 25:
-            raise ValueError(f"bs_grid: must lie in [2, 25], got {self.bs_grid}")
 
 
 class NavigatorBS(ScriptedNavigator):

@@ -44,7 +44,6 @@ The recurrent networks are :class:`ugvbench.algos.core.recurrent.StackedGRUNet` 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -56,37 +55,68 @@ from ugvbench.algos.core import agent_rewards, gaussian_explore, masked_mean
 from ugvbench.algos.core.episode_replay import EpisodeBatch, EpisodeReplayBuffer
 from ugvbench.algos.core.recurrent import StackedGRUNet
 from ugvbench.algos.maddpg import MADDPG, MADDPGConfig
+from ugvbench.fields import INT_MAX, REAL_MAX, config_dataclass
+from ugvbench.fields import sourced as _f
+
+#: The reference code of R-MADDPG.
+_OFF = "[R marlbenchmark/off-policy]"
 
 __all__ = ["RMADDPG", "RMADDPGConfig"]
 
 
-@dataclass
+@config_dataclass
 class RMADDPGConfig(MADDPGConfig):
-    """R-MADDPG hyperparameters: MADDPG's (paper Table 1 [P], openai/maddpg [O]) with the replay
-    and minibatch counted in whole episodes. [R]: marlbenchmark/off-policy's rmaddpg."""
+    """R-MADDPG hyperparameters: MADDPG's (paper Table 1 [P], openai/maddpg) with the replay
+    and minibatch counted in whole episodes. [R marlbenchmark/off-policy]: its rmaddpg."""
 
-    batch_size: int = 16  # [C] episodes: 400 transitions per gradient step. Table 1's 512
-    # transitions would be ~20 episodes, marlbenchmark's rmaddpg uses 32 [R]; 20 projected the
-    # paper-scale run (ugvbench bench train) to 627 s for R-MADDPG and 680 s for RMATD3, over
-    # the budget of 4 x MADDPG's 160 s; 16 projects to 534 s and 570 s
-    buffer_size: int = 40_000  # [P Table 1] 1e6 transitions / 25 steps = 40,000 episodes
-    learning_starts: int = 512 * 25  # [P Table 1, O] transitions (= 512 whole episodes): the
-    # same start as every method; counted in transitions of complete episodes in the replay
-    # hidden 64: [P Table 1], and marlbenchmark's GRU hidden_size 64 [R]
-    # layers 2: [P Table 1] two hidden layers, here a ReLU layer then the GRU [R]
-    # noise_std 0.1: also marlbenchmark's act_noise_std [R]
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.layers < 2:
-            raise ValueError(
-                f"layers: need at least 2 (ReLU layers, then the GRU), got {self.layers}"
-            )
-        if self.learning_starts < 1:
-            raise ValueError(
-                f"learning_starts: must be at least 1 (a stored episode), got "
-                f"{self.learning_starts}"
-            )
+    # Table 1's 512 transitions would be ~20 episodes, marlbenchmark's rmaddpg uses 32; 20
+    # projected the paper-scale run (ugvbench bench train) to 627 s for R-MADDPG and 680 s for
+    # RMATD3, over the budget of 4 x MADDPG's 160 s; 16 projects to 534 s and 570 s
+    batch_size: int = _f(
+        16,
+        "[C]",
+        "Minibatch in episodes: 400 transitions per gradient step (marlbenchmark: 32; the "
+        "paper-scale run's time budget, docs/algorithms.md).",
+        ge=1,
+        le=65_536,
+    )
+    buffer_size: int = _f(
+        40_000,
+        "[P Table 1]",
+        "Replay capacity in episodes: 1e6 transitions / 25 steps.",
+        ge=1,
+        le=10**7,
+    )
+    learning_starts: int = _f(
+        512 * 25,
+        "[P Table 1, R openai/maddpg]",
+        "Transitions (= 512 whole episodes) before the first gradient step, the same start as "
+        "every method; counted in transitions of complete episodes in the replay; at least one "
+        "stored episode.",
+        ge=1,
+        le=INT_MAX,
+    )
+    hidden: int = _f(
+        64,
+        f"[P Table 1, {_OFF[1:]}",
+        "Units per hidden layer (marlbenchmark's GRU hidden_size 64).",
+        ge=1,
+        le=1_024,
+    )
+    layers: int = _f(
+        2,
+        f"[P Table 1, {_OFF[1:]}",
+        "Hidden layers: a ReLU layer then the GRU, so at least 2.",
+        ge=2,
+        le=8,
+    )
+    noise_std: float = _f(
+        0.1,
+        f"[C, {_OFF[1:]}",
+        "Std of the Gaussian exploration (also marlbenchmark's act_noise_std).",
+        ge=0,
+        le=REAL_MAX,
+    )
 
 
 class RMADDPG(MADDPG):

@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
 from ugvbench.algos.base import EnvSpec, FixedPolicy
+from ugvbench.fields import config_dataclass
 
 __all__ = ["RandomPolicy", "RandomPolicyConfig"]
 
 
-@dataclass
+@config_dataclass
 class RandomPolicyConfig:
     """No hyperparameters: actions are uniform on [-1, 1]^2 (or over the 5 discrete moves)."""
 

@@ -7,7 +7,7 @@ docs/algorithms.md, "Adding a method")."""
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, fields, is_dataclass
+from dataclasses import dataclass, is_dataclass
 from importlib.metadata import entry_points
 from typing import Any
 
@@ -37,7 +37,7 @@ from ugvbench.algos.scripted_policy import (
     ZeroPolicy,
     ZeroPolicyConfig,
 )
-from ugvbench.config_values import FieldError, check_dataclass_values
+from ugvbench.fields import build_config, fields_markdown, legend_markdown
 
 __all__ = [
     "ALGORITHMS",
@@ -45,6 +45,7 @@ __all__ = [
     "AlgorithmEntry",
     "PluginError",
     "UnknownAlgorithmError",
+    "configs_markdown",
     "get",
     "load_plugins",
     "make_config",
@@ -185,26 +186,30 @@ def get(name: str) -> AlgorithmEntry:
 
 
 def make_config(name: str, **overrides: Any) -> Any:
-    """The default config of ``name`` with ``overrides``, checked strictly
-    (:func:`~ugvbench.config_values.check_dataclass_values`: declared types, finite numbers,
-    bounded sizes) and then by the config itself; every error is a
-    :class:`~ugvbench.config_values.FieldError` naming the field."""
-    cls = get(name).config
-    values = check_dataclass_values(cls, overrides, f"{name} config")
-    try:
-        return cls(**values)
-    except FieldError:
-        raise
-    except (ValueError, TypeError) as err:  # the config's own checks: "field: must be ..."
-        field, sep, rest = str(err).partition(":")
-        if sep and field in {f.name for f in fields(cls)}:
-            raise FieldError(field, rest.strip()) from None
-        raise FieldError("config", str(err)) from None
+    """The default config of ``name`` with ``overrides``, validated
+    (:func:`ugvbench.fields.build_config`: declared types without coercion, finite numbers,
+    each field's bounds, then the config's checks across fields); every error is a
+    :class:`~ugvbench.fields.FieldError` naming the field."""
+    return build_config(get(name).config, overrides, f"{name} config")
 
 
 def make_learner(name: str, spec: EnvSpec, seed: int, **overrides: Any) -> Learner:
     """A learner of method ``name`` for ``spec``."""
     return get(name).learner(spec, make_config(name, **overrides), seed)
+
+
+def configs_markdown() -> str:
+    """The defaults of every built-in method's config, one table each (field, default, bounds,
+    source, meaning): the generated part of docs/algorithms.md, "Every method's defaults"."""
+    parts = [legend_markdown()]
+    for name in (n for n in ALGORITHMS if n in BUILT_IN):
+        entry = ALGORITHMS[name]
+        head = f"### `{name}`: `{entry.config.__name__}` ({entry.reference})"
+        table = fields_markdown(entry.config)
+        if table.count("\n") < 2:
+            table = "No settings."
+        parts.append(f"{head}\n\n{table}")
+    return "\n\n".join(parts)
 
 
 load_plugins()

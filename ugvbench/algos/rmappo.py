@@ -27,7 +27,6 @@ zero as in the reference, the MLP layers PyTorch's default initialisation.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass
 from typing import ClassVar
 
 import torch
@@ -36,29 +35,27 @@ from ugvbench.algos.base import EnvSpec
 from ugvbench.algos.core.recurrent import StackedGRUNet
 from ugvbench.algos.core.rollout import Rollout
 from ugvbench.algos.mappo import MAPPO, MAPPOConfig, Minibatch
+from ugvbench.fields import config_dataclass
+from ugvbench.fields import sourced as _f
 
 __all__ = ["RMAPPO", "RMAPPOConfig"]
 
 
-@dataclass
+@config_dataclass
 class RMAPPOConfig(MAPPOConfig):
-    """MAPPO's hyperparameters plus the chunk length of recurrent training [R]."""
+    """MAPPO's hyperparameters plus the chunk length of recurrent training."""
 
-    data_chunk_length: int = 10  # [R]
-    # layers 2: [P Table 1] two hidden layers, here a ReLU layer then the GRU (as R-MADDPG;
-    # the on-policy reference puts two ReLU layers before its GRU)
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.layers < 2:
-            raise ValueError(
-                f"layers: need at least 2 (ReLU layers, then the GRU), got {self.layers}"
-            )
-        if not isinstance(self.data_chunk_length, int) or self.data_chunk_length < 1:
-            raise ValueError(
-                f"data_chunk_length: must be an integer of at least 1, got "
-                f"{self.data_chunk_length!r}"
-            )
+    layers: int = _f(
+        2,
+        "[P Table 1]",
+        "Hidden layers: a ReLU layer then the GRU, so at least 2 (as R-MADDPG; the on-policy "
+        "reference puts two ReLU layers before its GRU).",
+        ge=2,
+        le=8,
+    )
+    data_chunk_length: int = _f(
+        10, "[R marlbenchmark/on-policy]", "Steps per chunk of recurrent training.", ge=1, le=1_000
+    )
 
 
 class RMAPPO(MAPPO):

@@ -23,7 +23,6 @@ The stacked critic holds 2A recurrent networks: 0..A-1 are Q^1 of each agent, A.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import ClassVar
 
 import torch
@@ -33,11 +32,12 @@ from ugvbench.algos.core.episode_replay import EpisodeBatch
 from ugvbench.algos.matd3 import MATD3Config
 from ugvbench.algos.r_maddpg import RMADDPG, RMADDPGConfig
 from ugvbench.algos.td3 import TD3Updates
+from ugvbench.fields import config_dataclass
 
 __all__ = ["RMATD3", "RMATD3Config"]
 
 
-@dataclass
+@config_dataclass
 class RMATD3Config(RMADDPGConfig, MATD3Config):
     """RMATD3 hyperparameters: R-MADDPG's (episodes; paper Table 1) and MATD3's TD3 settings
     (policy_noise 0.2, noise_clip 0.5, policy_delay 2; JohannesAck/MATD3implementation, which

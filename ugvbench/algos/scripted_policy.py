@@ -17,13 +17,14 @@ map: it shows what plain navigation earns, not the best policy.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from itertools import permutations
 from typing import ClassVar
 
 import numpy as np
 
 from ugvbench.algos.base import EnvSpec, FixedPolicy
+from ugvbench.fields import REAL_MAX, config_dataclass
+from ugvbench.fields import sourced as _f
 
 __all__ = [
     "ScriptedNavigator",
@@ -34,7 +35,7 @@ __all__ = [
 ]
 
 
-@dataclass
+@config_dataclass
 class ZeroPolicyConfig:
     """No settings: action 0 for every agent (continuous), or the no-op move (discrete)."""
 
@@ -55,18 +56,15 @@ class ZeroPolicy(FixedPolicy):
         return np.zeros((b, a, self.spec.act_dim))
 
 
-@dataclass
+@config_dataclass
 class ScriptedNavigatorConfig:
     """The controller's gains (the values measured in issue 13)."""
 
-    gain: float = 3.0  # k_p, per km of error
-    damping: float = 1.0  # k_d, per km/s of velocity
-    bs_follows: bool = True  # the mobile BS steers to the UGVs' centroid; False: it brakes
-
-    def __post_init__(self) -> None:
-        for name in ("gain", "damping"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name}: must not be negative, got {getattr(self, name)}")
+    gain: float = _f(3.0, "[C] issue 13", "k_p, per km of error.", ge=0, le=REAL_MAX)
+    damping: float = _f(1.0, "[C] issue 13", "k_d, per km/s of velocity.", ge=0, le=REAL_MAX)
+    bs_follows: bool = _f(
+        True, "[C]", "The mobile BS steers to the UGVs' centroid; False: it brakes."
+    )
 
 
 def _assignment(ugvs: np.ndarray, targets: np.ndarray) -> np.ndarray:

@@ -101,7 +101,6 @@ def _expected(err: BaseException) -> str | None:
     keeps its traceback)."""
     from rich.errors import MarkupError
 
-    from ugvbench.config_values import FieldError
     from ugvbench.env import ConfigError
     from ugvbench.env.mpe2_compat import MPE2Unavailable
     from ugvbench.env.pz_batch import PettingZooError
@@ -109,6 +108,7 @@ def _expected(err: BaseException) -> str | None:
     from ugvbench.experiment.run_files import StoreError
     from ugvbench.experiment.runner import DivergedError
     from ugvbench.experiment.spec import SpecError
+    from ugvbench.fields import FieldError
     from ugvbench.inputs import MAX_DEPTH, NestingError
     from ugvbench.lockfile import LockError
 

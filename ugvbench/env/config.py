@@ -1,13 +1,10 @@
 """Validated configuration of the CommNav environment (SPEC sections 1-5).
 
-Every constant that shapes the environment is a field of :class:`CommNavConfig`, with its
-default and its source in the field's metadata:
-
-- ``[P ...]`` the GA-MADDPG paper (section, equation or table),
-- ``[M]`` MPE / PettingZoo ``mpe2``,
-- ``[S]`` the SNARM radio-map code of Zeng et al.,
-- ``[3]`` 3GPP (TR 36.814, TR 38.901),
-- ``[C]`` our own choice, documented in ``docs/environment.md``.
+Every constant that shapes the environment is a field of :class:`CommNavConfig`, declared as
+every method's config field is (:func:`ugvbench.fields.sourced`): its default, its source, a
+one-line doc and its bounds. The source tags are the legend of :data:`ugvbench.fields.SOURCES`:
+``[P ...]`` the GA-MADDPG paper, ``[M]`` mpe2, ``[S]`` the SNARM radio-map code, ``[3]`` 3GPP,
+``[C]`` our own choice, documented in ``docs/environment.md``.
 
 A scenario is a named set of overrides (:data:`SCENARIOS`); :func:`scenario_config` builds the
 validated config of one, plus any field overrides. Bad values raise :class:`ConfigError`, whose
@@ -20,9 +17,10 @@ import math
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
-from ugvbench.config_values import as_tuples
+from ugvbench.fields import as_tuples, sourced
+from ugvbench.fields import fields_markdown as _fields_markdown
 
 __all__ = [
     "REWARD_DEFAULTS",
@@ -66,9 +64,8 @@ class ConfigError(ValueError):
     """An invalid environment configuration; the message names the field and the fix."""
 
 
-def _f(default: Any, source: str, doc: str, **kw: Any) -> Any:
-    """A config field with its documented ``source`` (see module docstring)."""
-    return Field(default, description=doc, json_schema_extra={"source": source}, **kw)
+#: A config field: default, source, doc, bounds (:func:`ugvbench.fields.sourced`).
+_f = sourced
 
 
 class CommNavConfig(BaseModel):
@@ -353,9 +350,6 @@ def _default_bs_start(n_bs: int) -> tuple[tuple[float, float], ...]:
 
 
 def fields_markdown() -> str:
-    """A Markdown table of every config field: name, default, source, meaning (for the docs)."""
-    rows = ["| field | default | source | meaning |", "| --- | --- | --- | --- |"]
-    for name, field in CommNavConfig.model_fields.items():
-        source = (field.json_schema_extra or {}).get("source", "")
-        rows.append(f"| `{name}` | `{field.default!r}` | {source} | {field.description} |")
-    return "\n".join(rows)
+    """A Markdown table of every config field: name, default, bounds, source, meaning (for
+    docs/environment.md; :func:`ugvbench.fields.fields_markdown`)."""
+    return _fields_markdown(CommNavConfig)

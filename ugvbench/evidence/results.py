@@ -21,7 +21,6 @@ from typing import Any
 import pandas as pd
 
 from ugvbench.algos import registry
-from ugvbench.config_values import as_tuples
 from ugvbench.env import CommNavConfig
 from ugvbench.evidence.bundle import (
     BundleExperiment,
@@ -40,6 +39,7 @@ from ugvbench.experiment.spec import (
     valid_name,
 )
 from ugvbench.experiment.store import TABLES, ExperimentStore, StoreError, reward_version
+from ugvbench.fields import as_tuples
 
 __all__ = [
     "ExperimentResults",
