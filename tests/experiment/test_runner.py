@@ -1,5 +1,7 @@
 """The training loop: determinism, the paper's cadence whatever B, tables, the train command."""
 
+from dataclasses import asdict
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -95,6 +97,22 @@ def test_evaluation_and_training_episodes_do_not_depend_on_the_batch_of_envs():
     pd.testing.assert_frame_equal(
         a.evals[a.evals.eval_round == 0], b.evals[b.evals.eval_round == 0]
     )
+
+
+def test_a_run_config_validates_its_method_config_or_takes_the_one_made():
+    from ugvbench.algos.registry import make_config
+    from ugvbench.fields import FieldError
+
+    with pytest.raises(FieldError, match=r"^batch_size: must be at least 1"):
+        RunConfig(algo_overrides={"batch_size": 0})
+    made = make_config("maddpg", **SMALL)
+    cfg = RunConfig(algo_overrides=SMALL, algo_config=made)
+    assert cfg.method_config == made and cfg.method_config is not made
+    assert "algo_config" not in asdict(cfg)  # not a field: what a run records is unchanged
+    with pytest.raises(ValueError, match="algo_config: not maddpg's config"):
+        RunConfig(algo_overrides={**SMALL, "batch_size": 64}, algo_config=made)
+    with pytest.raises(ValueError, match="algo_config: not mappo's config"):
+        RunConfig(algorithm="mappo", algo_config=made)
 
 
 def test_bad_budgets_name_the_field():

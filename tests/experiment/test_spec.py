@@ -1,5 +1,6 @@
 """Spec validation names the file, the field and what is allowed; the run matrix and ids."""
 
+from dataclasses import asdict
 from pathlib import Path
 
 import pytest
@@ -78,6 +79,25 @@ def test_the_matrix_ids_are_content_hashes(tiny_spec):
     one = plan_runs(spec, "smoke", seeds=1, algorithms=["maddpg"])
     assert [(r.algorithm, r.seed) for r in one] == [("maddpg", 0)]
     assert one[0].run_id == runs[0].run_id
+
+
+def test_a_planned_run_carries_its_method_config_made_once(tiny_spec, monkeypatch):
+    spec = load_spec(str(tiny_spec))
+    made = []
+    real = registry.make_config
+
+    def counting(name, **overrides):
+        made.append(name)
+        return real(name, **overrides)
+
+    monkeypatch.setattr(registry, "make_config", counting)
+    monkeypatch.setattr("ugvbench.experiment.runner.make_config", counting)
+    runs = plan_runs(spec, "smoke")  # 2 methods x 2 seeds: one config per method
+    assert sorted(made) == sorted(set(spec.algorithms)) and len(runs) == 4
+    for r in runs:
+        assert asdict(r.method_config) == asdict(real(r.algorithm, **r.config.algo_overrides))
+        assert r.method_config is not r.method_config  # a copy: a learner may change its own
+    assert len(made) == 2  # the run's own reading of it made none
     assert runs[0].config.algo_overrides == {
         "batch_size": 16,
         "learning_starts": 50,

@@ -85,7 +85,7 @@ def _point(cfg: RunConfig) -> dict[str, float]:
     """One timed run: each component's seconds per step and the size it steps."""
     result = run(cfg)
     t = result.timing
-    config = make_config(cfg.algorithm, **cfg.algo_overrides)
+    config = cfg.method_config
     steps_per_episode = scenario_config(cfg.scenario).max_steps
     batch_steps = -(-cfg.episodes // cfg.num_envs) * steps_per_episode
     updates = int(result.updates["update"].nunique()) if len(result.updates) else 0
@@ -162,7 +162,7 @@ def run_train_bench(
         projected=dict(projected),
         projected_full_s=projected.total,
         projected_updates=entry.learner.planned_updates(
-            make_config(algorithm, **c.algo_overrides),
+            paper.method_config,
             c.episodes,
             c.num_envs,
             scenario_config(c.scenario, **c.env_overrides).max_steps,

@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -34,12 +36,12 @@ def _run_config(
     """The RunConfig of ``train`` and ``diagnose``, checked before any work: a bad value is an
     error naming its option and field (``--set batch_size=16.5``), never a traceback later;
     ``options`` names the option of a setting where it is not ``--<setting>``."""
-    from ugvbench.algos.registry import get, make_config
-    from ugvbench.config_values import FieldError
+    from ugvbench.algos.registry import get
     from ugvbench.env import ConfigError
     from ugvbench.env.pz_batch import is_pettingzoo_scenario
     from ugvbench.experiment.envs import ENV_ERRORS, make_run_env
     from ugvbench.experiment.runner import RunConfig
+    from ugvbench.fields import FieldError
 
     env_overrides = parse_assignments(env, "--env")
     algo_overrides = parse_assignments(set_, "--set")
@@ -60,12 +62,26 @@ def _run_config(
         fail(err)
     try:  # a PettingZoo scenario is imported and built once, before the progress bar
         if is_pettingzoo_scenario(cfg.scenario):
-            config = make_config(cfg.algorithm, **cfg.algo_overrides)
-            discrete = get(cfg.algorithm).learner.uses_discrete_actions(config)
+            discrete = get(cfg.algorithm).learner.uses_discrete_actions(cfg.method_config)
             make_run_env(cfg.scenario, cfg.env_overrides, discrete)
     except ENV_ERRORS as err:
         fail(err)
     return cfg
+
+
+@contextmanager
+def _run_failures(kept: str, *more: type[Exception]) -> Iterator[None]:
+    """The expected failures of ``train``'s and ``diagnose``'s run as one-line errors: a
+    diverged run (``kept``: what is left of it), a bad value, and ``more``."""
+    from ugvbench.env import ConfigError
+    from ugvbench.experiment.runner import DivergedError
+
+    try:
+        yield
+    except DivergedError as err:
+        fail(f"{_diverged(err)}; {kept}", 1)
+    except (ValueError, ConfigError, *more) as err:
+        fail(err)
 
 
 @app.command()
@@ -100,18 +116,14 @@ def train(
     """Train one run and write episodes/updates/evals/trajectories.parquet, policy.pt and
     run.json to OUT. While it trains, OUT/live holds its tables so far and OUT its
     checkpoints; Ctrl-C checkpoints and stops, and --resume OUT continues."""
-    from ugvbench.env import ConfigError
     from ugvbench.experiment.checkpoint import MANIFEST as CHECKPOINT_RECORD
     from ugvbench.experiment.checkpoint import (
         CheckpointError,
-        Checkpointing,
-        Interrupted,
         clear_run_folder,
         read_manifest,
-        stop_on_signals,
     )
-    from ugvbench.experiment.run_files import RUN_FILES, StoreError, check_writable, write_run_dir
-    from ugvbench.experiment.runner import DivergedError, RunConfig, budget_problem
+    from ugvbench.experiment.run_files import StoreError, write_run_dir
+    from ugvbench.experiment.runner import RunConfig, budget_problem
 
     if resume is not None:
         given = [
@@ -182,6 +194,38 @@ def train(
     if tensorboard is not None:
         check_paths(("--tensorboard", tensorboard))
         check_folder_option("--tensorboard", tensorboard)
+    with _run_failures(f"its tables up to there are in {out / 'live'}", StoreError):
+        result = _train(cfg, out, force, checkpoint_every, resume is not None, tensorboard)
+    try:
+        paths = write_run_dir(result, out)
+        clear_run_folder(out)  # the checkpoints and growing tables: the run is written
+    except StoreError as err:
+        fail(err)
+    final = result.evals[result.evals.eval_round == result.evals.eval_round.max()]
+    t = result.timing
+    console.print(
+        f"final evaluation: return {final['return'].mean():.1f}, the mean of {len(final)} "
+        f"episodes after {cfg.episodes:,} training episodes; the run took {t['total_s']:.1f} s "
+        f"(of which evaluations {t['eval_s']:.1f} s)",
+        soft_wrap=True,
+    )
+    for p in paths:
+        console.print(f"wrote {escape(str(p))}", soft_wrap=True)
+
+
+def _train(
+    cfg: Any, out: Path, force: bool, every: int, resume: bool, tensorboard: Path | None
+) -> Any:
+    """``train``'s run in ``out``, checkpointed every ``every`` episodes (``resume``: from the
+    checkpoint there); a stop (Ctrl-C, a signal) ends the command after a checkpoint."""
+    from ugvbench.experiment.checkpoint import (
+        Checkpointing,
+        Interrupted,
+        read_manifest,
+        stop_on_signals,
+    )
+    from ugvbench.experiment.run_files import RUN_FILES, check_writable
+
     try:
         check_writable(out)  # before training, not after
         if tensorboard is not None:
@@ -189,9 +233,9 @@ def train(
         if force:  # the run's checkpoints and live tables go when it starts from episode 0
             for name in RUN_FILES:
                 (out / name).unlink(missing_ok=True)
-        saving = Checkpointing(out, every=checkpoint_every, resume=resume is not None)
+        saving = Checkpointing(out, every=every, resume=resume)
         with stop_on_signals(saving.stop):
-            result = _train_with_progress(cfg, saving, tensorboard)
+            return _train_with_progress(cfg, saving, tensorboard)
     except Interrupted as err:
         console.print(
             f"[yellow]interrupted[/] after {err.episodes:,} of {cfg.episodes:,} episodes: the "
@@ -213,25 +257,6 @@ def train(
             soft_wrap=True,
         )
         raise typer.Exit(130) from None
-    except DivergedError as err:
-        fail(f"{_diverged(err)}; its tables up to there are in {out / 'live'}", 1)
-    except (ValueError, ConfigError, StoreError) as err:
-        fail(err)
-    try:
-        paths = write_run_dir(result, out)
-        clear_run_folder(out)  # the checkpoints and growing tables: the run is written
-    except StoreError as err:
-        fail(err)
-    final = result.evals[result.evals.eval_round == result.evals.eval_round.max()]
-    t = result.timing
-    console.print(
-        f"final evaluation: return {final['return'].mean():.1f}, the mean of {len(final)} "
-        f"episodes after {cfg.episodes:,} training episodes; the run took {t['total_s']:.1f} s "
-        f"(of which evaluations {t['eval_s']:.1f} s)",
-        soft_wrap=True,
-    )
-    for p in paths:
-        console.print(f"wrote {escape(str(p))}", soft_wrap=True)
 
 
 def _train_with_progress(cfg: Any, saving: Any, tensorboard: Path | None) -> Any:
@@ -347,9 +372,8 @@ def diagnose(
 
     from ugvbench.algos import registry
     from ugvbench.algos.diagnostics import Probe, check_probeable, probe
-    from ugvbench.env import ConfigError
     from ugvbench.experiment.run_files import StoreError, atomic_write, check_writable
-    from ugvbench.experiment.runner import EVAL_SEED, DivergedError, run
+    from ugvbench.experiment.runner import EVAL_SEED, run
 
     check_paths(("--json", json_out))
     if probe_episodes < 1:  # each probe needs episodes to roll out
@@ -382,15 +406,11 @@ def diagnose(
     def measure(learner: Any, run_env: Any, done: int) -> None:
         probes.append(probe(learner, run_env, done, probe_episodes, seeds))
 
-    try:
+    with _run_failures("nothing was written"):
         check_probeable(registry.get(algorithm).learner)  # before training, not after
         what = f"training {escape(algorithm)} on {escape(scenario)} and probing every {every}"
         with console.status(what):
             result = run(cfg, on_evaluate=measure)
-    except DivergedError as err:
-        fail(f"{_diverged(err)}; nothing was written", 1)
-    except (ValueError, ConfigError) as err:
-        fail(err)
     evals = result.evals.groupby("after_episodes")["return"].mean() if len(result.evals) else {}
     table = Table(
         title=f"{escape(algorithm)} on {escape(scenario)}, seed {seed}: probes over training"

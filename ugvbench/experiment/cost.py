@@ -215,7 +215,7 @@ def estimate(run: PlannedRun, timings: dict[str, Any]) -> Estimate | None:
     if m is None:
         return None
     entry = registry.get(run.algorithm)
-    cfg = registry.make_config(run.algorithm, **c.algo_overrides)
+    cfg = run.method_config
     t = scenario_config(c.scenario, **c.env_overrides).max_steps
     est = Estimate(env=0.0, act=0.0, other=0.0)
     rounds = 1  # the evaluation before training

@@ -89,6 +89,7 @@ def run_portable(
     progress: Callable[[int, int, float, float], None] | None = None,
     checkpoint: dict[str, Any] | None = None,
     tensorboard: str | None = None,
+    algo_config: Any = None,
 ) -> tuple[RunResult, bytes]:
     """Run a config and return its result with the weights as ``torch.save`` bytes (to send).
 
@@ -97,6 +98,8 @@ def run_portable(
     :class:`Checkpointing`'s arguments (the run's folder, its cadence, whether to resume); a
     SIGINT or SIGTERM then checkpoints at the next batch end and stops the run
     (:class:`Interrupted`). ``tensorboard``: a folder for the run's TensorBoard logs.
+    ``algo_config``: the method's config made when the run was planned (its
+    :attr:`RunConfig.method_config`), so that the worker does not make it again.
     """
     _inject_fault(fault, config["seed"])
     torch.set_num_threads(1)
@@ -104,11 +107,17 @@ def run_portable(
     saving = Checkpointing(**checkpoint) if checkpoint is not None else None
     main = threading.current_thread() is threading.main_thread()  # where signals can be caught
     with stop_on_signals(saving.stop) if saving is not None and main else nullcontext():
-        result = run(RunConfig(**config), progress=progress, checkpoint=saving, tensorboard=board)
+        cfg = RunConfig(**config, algo_config=algo_config)
+        result = run(cfg, progress=progress, checkpoint=saving, tensorboard=board)
     buf = io.BytesIO()
     torch.save(result.policy, buf)
     result.policy = {}
     return result, buf.getvalue()
+
+
+def _extras(r: PlannedRun, extras: ExtrasFn) -> dict[str, Any]:
+    """:func:`run_portable`'s keyword arguments for ``r``: ``extras``' and its method config."""
+    return {**extras(r), "algo_config": r.config.method_config}
 
 
 def _restore(payload: tuple[RunResult, bytes]) -> RunResult:
@@ -190,7 +199,7 @@ class LocalPool:
                     parent, child = self._ctx.Pipe(duplex=False)
                     proc = self._ctx.Process(
                         target=_worker,
-                        args=(asdict(r.config), child, progress, key, fault, more(r)),
+                        args=(asdict(r.config), child, progress, key, fault, _extras(r, more)),
                         daemon=True,
                     )
                     proc.start()
@@ -325,7 +334,7 @@ class RayPool:
             task = ray.remote(num_cpus=1, max_retries=0)(run_portable)
             started = datetime.now(UTC).isoformat()
             for r in runs:
-                more = extras(r) if extras else {}
+                more = _extras(r, extras or (lambda r: {}))
                 refs[task.remote(asdict(r.config), fault, None, **more)] = r
                 on_start(r)
             while refs:

@@ -24,7 +24,7 @@ import pandas as pd
 import torch
 
 from ugvbench.algos.base import Learner
-from ugvbench.algos.registry import get, make_config
+from ugvbench.algos.registry import get
 from ugvbench.experiment.envs import make_run_env
 from ugvbench.experiment.run_files import StoreError
 from ugvbench.experiment.run_files import load_policy as load_weights
@@ -61,7 +61,7 @@ class LoadedPolicy:
         ``scenario`` (default: the run's) with the run's environment overrides, updated by
         ``env``."""
         c = self.run_config
-        config = make_config(c.algorithm, **c.algo_overrides)
+        config = c.method_config
         cls = get(c.algorithm).learner
         overrides = {**c.env_overrides, **(env or {})}
         discrete = cls.uses_discrete_actions(config)

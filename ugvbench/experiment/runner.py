@@ -20,9 +20,12 @@ Tables (pandas DataFrames):
 
 from __future__ import annotations
 
+import copy
+import json
 import time
+import weakref
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import InitVar, asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +35,7 @@ import torch
 
 from ugvbench.algos.base import RECORD_COLUMNS, Learner, UpdateRecord
 from ugvbench.algos.registry import get, make_config
-from ugvbench.config_values import FieldError, check_pettingzoo_args
+from ugvbench.config_values import check_pettingzoo_args
 from ugvbench.env import scenario_config
 from ugvbench.env.pz_batch import is_pettingzoo_scenario
 from ugvbench.experiment.checkpoint import (
@@ -49,6 +52,7 @@ from ugvbench.experiment.checkpoint import (
 )
 from ugvbench.experiment.divergence import DivergedError, bounds_for, check_record, check_returns
 from ugvbench.experiment.envs import TRAJECTORY_COLUMNS, RunEnv, make_run_env
+from ugvbench.fields import FieldError, as_tuples
 
 __all__ = [
     "EVAL_SEED",
@@ -89,9 +93,24 @@ RUN_LIMITS: dict[str, tuple[int, int]] = {
 }
 
 
+#: Each live RunConfig's method config, by the config's id: (algorithm, its overrides, the
+#: config made of them). Kept out of the RunConfig itself, whose ``__dict__`` and fields are
+#: what a run records; an entry goes with its RunConfig.
+_MADE: dict[int, tuple[str, str, Any]] = {}
+
+
+def _overrides_key(cfg: RunConfig) -> str:
+    return json.dumps(cfg.algo_overrides, sort_keys=True, default=repr)
+
+
 @dataclass
 class RunConfig:
-    """Everything a run depends on."""
+    """Everything a run depends on.
+
+    Built, it is validated, its method's config too (:func:`make_config`), made once and
+    carried (:attr:`method_config`); ``algo_config`` (not a field) hands over a config already
+    made from ``algo_overrides`` (a planned run's: :func:`ugvbench.experiment.spec.plan_runs`
+    makes one per method and variant), so that it is not made again."""
 
     algorithm: str = "maddpg"
     scenario: str = "main"
@@ -103,20 +122,43 @@ class RunConfig:
     env_overrides: dict[str, Any] = field(default_factory=dict)
     algo_overrides: dict[str, Any] = field(default_factory=dict)
     threads: int = 1
+    algo_config: InitVar[Any] = None
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, algo_config: Any) -> None:
         for name, (low, high) in RUN_LIMITS.items():
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool):
                 raise FieldError(name, f"must be an integer, got {value!r}")
             if not low <= value <= high:
                 raise FieldError(name, f"must lie in [{low:,}, {high:,}], got {value:,}")
-        get(self.algorithm)  # an unknown name is named with the known ones
-        make_config(self.algorithm, **self.algo_overrides)  # FieldError naming the field
+        entry = get(self.algorithm)  # an unknown name is named with the known ones
+        if algo_config is None:
+            algo_config = make_config(self.algorithm, **self.algo_overrides)  # a FieldError
+        elif not isinstance(algo_config, entry.config) or any(
+            getattr(algo_config, k) != as_tuples(v) for k, v in self.algo_overrides.items()
+        ):
+            raise ValueError(f"algo_config: not {self.algorithm}'s config of {self.algo_overrides}")
+        self._remember(algo_config)
         if is_pettingzoo_scenario(self.scenario):  # its arguments are checked when it is built
             check_pettingzoo_args(self.env_overrides)
         else:
             scenario_config(self.scenario, **self.env_overrides)  # ConfigError naming the field
+
+    @property
+    def method_config(self) -> Any:
+        """The method's validated config, a copy (a learner may change its own): the one made
+        when this config was built, made again only if its algorithm or overrides have been
+        changed since (or for a copy of it)."""
+        made = _MADE.get(id(self))
+        if made is None or made[:2] != (self.algorithm, _overrides_key(self)):
+            self._remember(make_config(self.algorithm, **self.algo_overrides))
+            made = _MADE[id(self)]
+        return copy.copy(made[2])
+
+    def _remember(self, config: Any) -> None:
+        if id(self) not in _MADE:
+            weakref.finalize(self, _MADE.pop, id(self), None)
+        _MADE[id(self)] = (self.algorithm, _overrides_key(self), config)
 
     @property
     def resolved_eval_every(self) -> int:
@@ -151,7 +193,7 @@ class _Loop:
     def __init__(self, cfg: RunConfig, on_evaluate: EvaluateHook | None = None) -> None:
         self.cfg = cfg
         self.on_evaluate = on_evaluate
-        config = make_config(cfg.algorithm, **cfg.algo_overrides)
+        config = cfg.method_config
         learner_cls = get(cfg.algorithm).learner
         self.env = make_run_env(
             cfg.scenario, cfg.env_overrides, learner_cls.uses_discrete_actions(config)
@@ -309,8 +351,7 @@ def play(
 def episode_length(cfg: RunConfig) -> int:
     """Steps per episode of the run's environment (a PettingZoo one is built to ask it)."""
     if is_pettingzoo_scenario(cfg.scenario):
-        config = make_config(cfg.algorithm, **cfg.algo_overrides)
-        discrete = get(cfg.algorithm).learner.uses_discrete_actions(config)
+        discrete = get(cfg.algorithm).learner.uses_discrete_actions(cfg.method_config)
         return make_run_env(cfg.scenario, cfg.env_overrides, discrete).max_steps
     return scenario_config(cfg.scenario, **cfg.env_overrides).max_steps
 
@@ -322,7 +363,7 @@ def budget_problem(cfg: RunConfig) -> str | None:
     entry = get(cfg.algorithm)
     if not entry.learner.trains:
         return None
-    config = make_config(cfg.algorithm, **cfg.algo_overrides)
+    config = cfg.method_config
     steps = episode_length(cfg)
     if entry.learner.planned_updates(config, cfg.episodes, cfg.num_envs, steps):
         return None

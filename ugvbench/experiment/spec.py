@@ -24,9 +24,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ugvbench import __version__
 from ugvbench.algos import registry
-from ugvbench.config_values import FieldError
 from ugvbench.experiment.envs import ENV_ERRORS, env_config
 from ugvbench.experiment.runner import RUN_LIMITS, RunConfig, budget_problem
+from ugvbench.fields import FieldError
 from ugvbench.inputs import load_toml
 
 __all__ = [
@@ -171,7 +171,8 @@ class ExperimentSpec(BaseModel):
 
 @dataclass(frozen=True)
 class PlannedRun:
-    """One cell of the run matrix."""
+    """One cell of the run matrix; its :class:`RunConfig` carries the method's config, made
+    once when the matrix is planned (:attr:`method_config`)."""
 
     experiment: str
     variant: str
@@ -180,6 +181,11 @@ class PlannedRun:
     config: RunConfig
     run_id: str
     scale: str = "small"
+
+    @property
+    def method_config(self) -> Any:
+        """The method's config, made and validated when the run was planned (a copy)."""
+        return self.config.method_config
 
     def labels(self) -> dict[str, Any]:
         """The identifying columns every stored row carries."""
@@ -397,13 +403,19 @@ def _overrides(scale: ScaleSpec, method: str, variant: VariantSpec | None = None
     """The config overrides of ``method`` at ``scale`` in ``variant``: the ``algo_overrides``
     its config has, its ``method_overrides``, then the variant's ``algo`` fields its config
     has; checked (:class:`FieldError` naming the field)."""
+    return _resolve(scale, method, variant)[0]
+
+
+def _resolve(
+    scale: ScaleSpec, method: str, variant: VariantSpec | None = None
+) -> tuple[dict[str, Any], Any]:
+    """:func:`_overrides` and the method's config made of them (validated, once)."""
     allowed = {f.name for f in fields(registry.ALGORITHMS[method].config)}
     out = {k: v for k, v in scale.algo_overrides.items() if k in allowed}
     out.update(scale.method_overrides.get(method, {}))
     if variant is not None:
         out.update({k: v for k, v in variant.algo.items() if k in allowed})
-    registry.make_config(method, **out)
-    return out
+    return out, registry.make_config(method, **out)
 
 
 def ignored_overrides(spec: ExperimentSpec, scale: str) -> dict[str, list[str]]:
@@ -478,8 +490,8 @@ def _iter_runs(
     for variant in spec.variants:
         env = env_config(variant.scenario, variant.env)
         for name in names:
-            overrides = _overrides(s, name, variant)
-            algo_cfg = asdict(registry.make_config(name, **overrides))
+            overrides, method_config = _resolve(s, name, variant)  # one per variant and method
+            algo_cfg = asdict(method_config)
             for seed in range(n_seeds):
                 cfg = RunConfig(
                     algorithm=name,
@@ -491,6 +503,7 @@ def _iter_runs(
                     eval_episodes=s.eval_episodes,
                     env_overrides=dict(variant.env),
                     algo_overrides=overrides,
+                    algo_config=method_config,
                 )
                 if seed == 0 and (problem := budget_problem(cfg)) is not None:
                     raise SpecError(
