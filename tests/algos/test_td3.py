@@ -4,6 +4,7 @@ records that mark the actor steps."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -85,5 +86,5 @@ def test_runs_are_deterministic_and_records_mark_actor_steps(method: str) -> Non
     assert updates.loc[has_actor_step, "actor_loss"].notna().all()
     assert updates.loc[~has_actor_step, "actor_loss"].isna().all()
     assert updates["critic_loss"].notna().all()
-    other = run(RunConfig(**{**short_run().__dict__, "seed": 4}))  # the check above can fail
+    other = run(dataclasses.replace(short_run(), seed=4))  # the check above can fail
     assert not np.array_equal(first.episodes["return"], other.episodes["return"])

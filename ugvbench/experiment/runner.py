@@ -23,7 +23,6 @@ from __future__ import annotations
 import copy
 import json
 import time
-import weakref
 from collections.abc import Callable
 from dataclasses import InitVar, asdict, dataclass, field
 from pathlib import Path
@@ -93,14 +92,8 @@ RUN_LIMITS: dict[str, tuple[int, int]] = {
 }
 
 
-#: Each live RunConfig's method config, by the config's id: (algorithm, its overrides, the
-#: config made of them). Kept out of the RunConfig itself, whose ``__dict__`` and fields are
-#: what a run records; an entry goes with its RunConfig.
-_MADE: dict[int, tuple[str, str, Any]] = {}
-
-
-def _overrides_key(cfg: RunConfig) -> str:
-    return json.dumps(cfg.algo_overrides, sort_keys=True, default=repr)
+def _overrides_key(overrides: dict[str, Any]) -> str:
+    return json.dumps(overrides, sort_keys=True, default=repr)
 
 
 @dataclass
@@ -148,17 +141,16 @@ class RunConfig:
     def method_config(self) -> Any:
         """The method's validated config, a copy (a learner may change its own): the one made
         when this config was built, made again only if its algorithm or overrides have been
-        changed since (or for a copy of it)."""
-        made = _MADE.get(id(self))
-        if made is None or made[:2] != (self.algorithm, _overrides_key(self)):
-            self._remember(make_config(self.algorithm, **self.algo_overrides))
-            made = _MADE[id(self)]
-        return copy.copy(made[2])
+        changed since."""
+        algorithm, key, made = self._made
+        if (algorithm, key) != (self.algorithm, _overrides_key(self.algo_overrides)):
+            made = make_config(self.algorithm, **self.algo_overrides)
+            self._remember(made)
+        return copy.copy(made)
 
     def _remember(self, config: Any) -> None:
-        if id(self) not in _MADE:
-            weakref.finalize(self, _MADE.pop, id(self), None)
-        _MADE[id(self)] = (self.algorithm, _overrides_key(self), config)
+        # an attribute, not a field: asdict(), which a run records, leaves it out
+        self._made = (self.algorithm, _overrides_key(self.algo_overrides), config)
 
     @property
     def resolved_eval_every(self) -> int:

@@ -53,7 +53,7 @@ import subprocess
 import typing
 from collections.abc import Collection, Iterator, Mapping
 from contextlib import contextmanager, suppress
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, fields
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -457,7 +457,7 @@ class ExperimentStore:
             "run_id": run.run_id,
             **run.labels(),
             "scale": run.scale,
-            "run_config": {**run.config.__dict__},
+            "run_config": asdict(run.config),
             "versions": {
                 "python": platform.python_version(),
                 "torch": torch.__version__,
