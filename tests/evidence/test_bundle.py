@@ -17,8 +17,8 @@ from ugvbench.evidence.export import export_bundle
 from ugvbench.evidence.results import load_results
 from ugvbench.experiment.store import ExperimentStore, StoreError
 from ugvbench.report.build import make_report
-from ugvbench.report.claims import check_claims
 from ugvbench.report.scores import final_scores
+from ugvbench.report.studies import check_claims
 
 EXPERIMENTS = ["main-comparison", "generalisation-1", "mobile-vs-fixed-bs"]
 #: Runs per seed of the synthetic store's main-comparison and generalisation-1.

@@ -10,7 +10,7 @@ from ugvbench.cli import app
 from ugvbench.experiment.spec import experiment_names, load_spec, plan_runs
 from ugvbench.experiment.sweep import run_sweep
 from ugvbench.lockfile import lock_provenance
-from ugvbench.report.build import ALL_FIGURES, _locks, make_report
+from ugvbench.report.build import ALL_FIGURES, make_report
 
 from .conftest import ALL_TEN, FIVE, REFERENCES, SPREAD, write_synthetic
 
@@ -159,22 +159,9 @@ def test_report_on_smoke_results_of_every_experiment(tmp_path):
     assert all("too few seeds: 1" in c.reason for c in made.claims)
 
 
-def test_the_lock_list_tells_matched_differing_and_unrecorded_runs():
-    ok = {"file": "requirements.lock", "sha256": "a" * 64, "matches": True, "differs": []}
-    off = {**ok, "sha256": "b" * 64, "matches": False, "differs": ["numpy: 2 installed", "x"]}
-    line = _locks([{"lock": ok}, {"lock": ok}, {"lock": off}, {}, {"lock": None}])
-    assert line == (
-        "no lock recorded (not run from a locked checkout) (2 runs); "
-        "requirements.lock sha256 aaaaaaaaaaaa (2 runs); "
-        "requirements.lock sha256 bbbbbbbbbbbb, but the installed packages differed "
-        "(numpy: 2 installed, ...) (1 run)"
-    )
-    assert _locks([]) == "-"
-
-
 @pytest.mark.slow
 def test_cli_report_writes_the_readme_claims_block(full_results, tmp_path):
-    from ugvbench.report.build import readme_markers
+    from ugvbench.report.readme import readme_markers
 
     readme = tmp_path / "README.md"
     README_BEGIN, README_END = readme_markers(str(full_results))

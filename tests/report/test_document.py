@@ -105,7 +105,7 @@ def test_the_documents_own_markup_is_written_in_each_format(tmp_path):
 def test_a_hostile_host_name_in_a_manifest_is_plain_text_in_the_report():
     from types import SimpleNamespace
 
-    from ugvbench.report.build import _made_from
+    from ugvbench.report.provenance import made_from
 
     manifest = {
         "versions": {"ugvbench": "0.1.0", "torch": "2", "numpy": "2", "python": "3"},
@@ -124,7 +124,7 @@ def test_a_hostile_host_name_in_a_manifest_is_plain_text_in_the_report():
         failed=[],
     )
     doc = Document()
-    doc.add(*_made_from(SimpleNamespace(experiments={"x": res}, root="results/*r*")))
+    doc.add(*made_from(SimpleNamespace(experiments={"x": res}, root="results/*r*")))
     rendered = _render(doc.to_markdown())
     assert "<img" not in rendered and "<a " not in rendered and "<em>" not in rendered
     shown = _shown(rendered)

@@ -13,7 +13,8 @@ from ugvbench.evidence.bundle import (
     read_bundle,
     read_bundle_experiment,
 )
-from ugvbench.report.build import ALL_FIGURES, FIG6, make_report, readme_block
+from ugvbench.report.build import ALL_FIGURES, make_report
+from ugvbench.report.readme import FIG6, readme_block
 
 ROOT = Path(__file__).resolve().parents[2]
 #: the bundles, by the folder the README names; version 1 must be there, version 2 is made

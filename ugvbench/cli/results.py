@@ -63,7 +63,8 @@ def report(
     intervals, probability of improvement and performance profiles."""
     from ugvbench.experiment.spec import SpecError
     from ugvbench.experiment.store import StoreError
-    from ugvbench.report.build import FIG6, make_report, readme_block, write_readme_block
+    from ugvbench.report.build import make_report
+    from ugvbench.report.readme import FIG6, readme_block, write_readme_block
     from ugvbench.report.studies import generic
 
     target = out if out is not None else results / "report"

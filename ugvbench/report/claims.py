@@ -1,4 +1,13 @@
-"""The paper's eight claims (SPEC section 10), each checked against the stored results.
+"""The claims' verdict machinery: how a claim is checked against the stored results.
+
+A :class:`Claim` names what a paper (or a study beyond it) says and the function that checks
+it; :func:`check_claim` and :func:`judge` apply the verdict rule to what the check gives (its
+:class:`Part` verdicts, a summary, what is missing, the seeds per method) and return a
+:class:`ClaimResult`. The concrete claims are their studies' (:mod:`ugvbench.report.studies`:
+the paper's eight of SPEC section 10 in ``main_comparison``, ``generalisation`` and
+``mobile_bs``; claims 9-11 in ``ga_ablation`` and ``ugv_scaling``), built from the parts here
+(:func:`highest`, :func:`order_parts`, :func:`trend`, :func:`below`, ...);
+:func:`claims_blocks` writes a list of results as the report's table and details.
 
 Verdict rule (:data:`VERDICT_RULE`, printed in the report):
 
@@ -27,14 +36,8 @@ from enum import StrEnum
 import pandas as pd
 
 from ugvbench.evidence.results import ExperimentResults, Results, trains
-from ugvbench.report.curves import smoothing_window
-from ugvbench.report.scores import (
-    episodes_to_threshold,
-    final_scores,
-    intervals,
-    loss_change,
-    window_scores,
-)
+from ugvbench.report.document import Bullets, Heading, Paragraph, Table
+from ugvbench.report.scores import final_scores, intervals, window_scores
 from ugvbench.report.stats import Interval, bootstrap_ci, iqm
 from ugvbench.report.style import method_label
 
@@ -42,16 +45,27 @@ __all__ = [
     "MIN_SEEDS",
     "TOLERANCE",
     "VERDICT_RULE",
+    "CheckResult",
     "Claim",
     "ClaimResult",
     "Part",
     "Verdict",
     "above",
-    "check_claims",
+    "below",
+    "check_claim",
+    "claims_blocks",
     "combine",
     "fmt",
+    "fmt_interval",
+    "highest",
+    "interval",
     "judge",
+    "level",
+    "needs",
+    "order_parts",
+    "seed_counts",
     "sign",
+    "trend",
     "within",
 ]
 
@@ -59,10 +73,6 @@ __all__ = [
 MIN_SEEDS = 3
 #: A loss "has converged" when its relative change over the last tenth is within this.
 TOLERANCE = 0.10
-#: Outside times are "near zero" when their final IQM is at most this share of the start.
-NEAR_ZERO = 0.10
-#: The convergence level: this share of the way from the start to the worst final return.
-CONVERGED_SHARE = 0.9
 
 VERDICT_RULE = (
     "Estimates are interquartile means (IQM) over seeds with seeded 95% percentile bootstrap "
@@ -152,6 +162,12 @@ def within(i: Interval, tolerance: float) -> Verdict:
     return Verdict.INCONCLUSIVE
 
 
+def below(a: Interval, b: Interval) -> Verdict:
+    """A below B (fewer episodes: faster): supported if A's interval is wholly below B's, not
+    if wholly above."""
+    return above(b, a)
+
+
 def combine(verdicts: Sequence[Verdict]) -> Verdict:
     """All parts supported: supported; any not supported: not supported; else inconclusive."""
     if verdicts and all(v is Verdict.SUPPORTED for v in verdicts):
@@ -178,9 +194,11 @@ class Claim:
     gather: Callable[[Results], ExperimentResults | None] | None = None
 
 
-def _order_parts(
+# --- the parts a claim's check is made of -----------------------------------------------------
+def order_parts(
     ivs: dict[str, Interval], winners: Sequence[str], losers: Sequence[str]
 ) -> list[Part]:
+    """Each "W above L" of ``winners`` and ``losers`` that ``ivs`` holds (one per method)."""
     parts = []
     for w in winners:
         for loser in losers:
@@ -195,21 +213,26 @@ def _order_parts(
     return parts
 
 
-def _needs(present: Sequence[str], names: Sequence[str]) -> list[str]:
+def needs(present: Sequence[str], names: Sequence[str]) -> list[str]:
+    """The ``names`` that ``present`` lacks."""
     return [n for n in names if n not in present]
 
 
-def _seeds(scores: pd.DataFrame, names: Sequence[str]) -> dict[str, int]:
+def seed_counts(scores: pd.DataFrame, names: Sequence[str]) -> dict[str, int]:
+    """Per method of ``names`` with scores: its runs (seeds)."""
     counts = scores.groupby("algorithm", observed=True)["run_id"].nunique()
     return {n: int(counts.get(n, 0)) for n in names if n in counts}
 
 
-# --- the eight claims --------------------------------------------------------------------------
-def _highest(res: ExperimentResults, best: str, rivals: Sequence[str]) -> CheckResult:
+def highest(res: ExperimentResults, best: str, rivals: Sequence[str] | None = None) -> CheckResult:
+    """``best``'s final evaluation return above each of ``rivals``'s (by default every other
+    learner the experiment names: claims 1 and 5)."""
+    if rivals is None:
+        rivals = [m for m in res.expected_methods if m != best and trains(m)]
     scores = final_scores(res.evals)
     ivs = intervals(scores)
     names = [best, *rivals]
-    parts = _order_parts(ivs, [best], rivals)
+    parts = order_parts(ivs, [best], rivals)
     present = [r for r in rivals if r in ivs]
     summary = "missing"
     if best in ivs:
@@ -217,217 +240,27 @@ def _highest(res: ExperimentResults, best: str, rivals: Sequence[str]) -> CheckR
         summary = f"{method_label(best)} {fmt_interval(ivs[best])}"
         if top is not None:
             summary += f"; best rival {method_label(top)} {fmt_interval(ivs[top])}"
-    return parts, summary, _needs(list(ivs), names), _seeds(scores, names)
+    return parts, summary, needs(list(ivs), names), seed_counts(scores, names)
 
 
-def _claim1(res: ExperimentResults) -> CheckResult:
-    rivals = [m for m in res.expected_methods if m != "ga-maddpg" and trains(m)]
-    return _highest(res, "ga-maddpg", rivals)
+def level(scores: pd.DataFrame) -> float:
+    """The IQM over every run's score (``scores``: one per run, any methods)."""
+    return float(iqm(scores["score"]))
 
 
-def _claim2(res: ExperimentResults) -> CheckResult:
-    names = ["ga-maddpg", "maddpg", "r-maddpg"]
-    ep = res.episodes[res.episodes.algorithm.isin(names)]
-    missing = _needs(list(ep.algorithm.unique()), names)
-    if ep.empty:
-        return [], "missing", missing, {}
-    start = float(iqm(window_scores(ep, "return", "first")["score"]))
-    last = intervals(window_scores(ep, "return", "last"))
-    # a method that ends at or below the common start never converges: its runs count the
-    # budget (censored times) rather than making the claim untestable
-    improving = {a: i.estimate for a, i in last.items() if i.estimate > start}
-    if not improving:
-        part = Part("any of them improves", Verdict.INCONCLUSIVE, "no learning to time")
-        return [part], f"no method improves on its start ({fmt(start)})", missing, _seeds(ep, names)
-    end = min(improving.values())
-    level = start + CONVERGED_SHARE * (end - start)
-    window = smoothing_window(res.budget())
-    hits = episodes_to_threshold(ep, level, window)
-    ivs = intervals(hits)
-    parts = []
-    for rival in names[1:]:
-        if "ga-maddpg" in ivs and rival in ivs:
-            parts.append(
-                Part(
-                    f"{method_label('ga-maddpg')} faster than {method_label(rival)}",
-                    above(_negated(ivs["ga-maddpg"]), _negated(ivs[rival])),
-                    f"{fmt_interval(ivs['ga-maddpg'])} vs {fmt_interval(ivs[rival])} episodes",
-                )
-            )
-    never = hits.groupby("algorithm", observed=True)["reached"].apply(lambda r: int((~r).sum()))
-    censored = ", ".join(f"{method_label(a)} {n}" for a, n in never.items() if n)
-    flat = ", ".join(method_label(a) for a in last if a not in improving)
-    summary = (
-        f"episodes until the {window}-episode mean return reaches {fmt(level)} "
-        f"({CONVERGED_SHARE:.0%} of the way from {fmt(start)} to the worst final {fmt(end)} "
-        f"of the methods that improve"
-        + (f"; {flat} ends at or below the start" if flat else "")
-        + "): "
-        + "; ".join(f"{method_label(a)} {fmt_interval(i)}" for a, i in ivs.items())
-        + (f" (runs that never reach it count their budget: {censored})" if censored else "")
-    )
-    return parts, summary, missing, _seeds(hits, names)
+def interval(scores: pd.DataFrame) -> Interval:
+    """The IQM over every run's score with its 95% bootstrap interval."""
+    return bootstrap_ci(scores["score"].to_numpy(), iqm)
 
 
-def _negated(i: Interval) -> Interval:
-    return Interval(-i.estimate, -i.high, -i.low, i.n)
-
-
-#: Claim 3's methods: the two that the paper says beat the five.
-CLAIM3_WINNERS = ["maddpg", "r-maddpg"]
-CLAIM3_LOSERS = ["masac", "mappo", "rmappo", "mad3pg", "mqmix"]
-
-
-def _claim3(res: ExperimentResults) -> CheckResult:
-    """The pairwise orders among the methods the experiment names (all seven in
-    main-comparison; a study of fewer methods tests the pairs it has)."""
-    winners = [m for m in CLAIM3_WINNERS if m in res.expected_methods]
-    losers = [m for m in CLAIM3_LOSERS if m in res.expected_methods]
-    scores = final_scores(res.evals)
-    ivs = intervals(scores)
-    parts = _order_parts(ivs, winners, losers)
-    held = sum(p.verdict is Verdict.SUPPORTED for p in parts)
-    summary = f"{held} of {len(parts)} pairwise orders hold with separated intervals"
-    return parts, summary, _needs(list(ivs), winners + losers), _seeds(scores, winners + losers)
-
-
-def _change(res: ExperimentResults, algorithm: str, metric: str) -> tuple[Interval, Interval]:
-    ep = res.episodes[res.episodes.algorithm == algorithm]
-    first = window_scores(ep, metric, "first").set_index("run_id")["score"]
-    last = window_scores(ep, metric, "last").set_index("run_id")["score"]
+def trend(episodes: pd.DataFrame, metric: str) -> tuple[Interval, Interval]:
+    """A trend claim's numbers: the per-seed change of ``metric`` from the first to the last
+    tenth of training, and the last tenth's, each as an IQM interval over the runs of
+    ``episodes``."""
+    first = window_scores(episodes, metric, "first").set_index("run_id")["score"]
+    last = window_scores(episodes, metric, "last").set_index("run_id")["score"]
     change = (last - first.reindex(last.index)).to_numpy()
     return bootstrap_ci(change, iqm), bootstrap_ci(last.to_numpy(), iqm)
-
-
-def _claim4(res: ExperimentResults) -> CheckResult:
-    name = "ga-maddpg"
-    ep = res.episodes[res.episodes.algorithm == name]
-    if ep.empty:
-        return [], "missing", [name], {}
-    parts = []
-    trends = (
-        ("comm_return", "comm return rises", True),
-        ("collisions", "collisions fall", False),
-        ("outside", "outside times fall", False),
-    )
-    finals = {}
-    for metric, what, rises in trends:
-        change, finals[metric] = _change(res, name, metric)
-        parts.append(Part(what, sign(change, rises), f"change {fmt_interval(change)}"))
-    final = finals["outside"]
-    start = float(iqm(window_scores(ep, "outside", "first")["score"]))
-    bound = NEAR_ZERO * start
-    near = (
-        Verdict.SUPPORTED
-        if final.high <= bound
-        else Verdict.NOT_SUPPORTED
-        if final.low > bound
-        else Verdict.INCONCLUSIVE
-    )
-    parts.append(
-        Part(
-            f"outside times end near zero (at most {NEAR_ZERO:.0%} of their start)",
-            near,
-            f"final {fmt_interval(final)} vs start {fmt(start)}",
-        )
-    )
-    summary = "; ".join(f"{p.what}: {p.numbers}" for p in parts)
-    return parts, summary, [], {name: int(ep.run_id.nunique())}
-
-
-def _claim6(res: ExperimentResults) -> CheckResult:
-    rivals = [m for m in res.expected_methods if m != "ga-maddpg" and trains(m)]
-    parts, summary, missing, seeds = _highest(res, "ga-maddpg", rivals)
-    ivs = intervals(final_scores(res.evals))
-    parts += _order_parts(ivs, ["maddpg"], [m for m in rivals if m != "maddpg"])
-    if "maddpg" in ivs:
-        summary += f"; {method_label('maddpg')} {fmt_interval(ivs['maddpg'])}"
-    return parts, summary, missing, seeds
-
-
-def _claim7(res: ExperimentResults) -> CheckResult:
-    ep = res.episodes[res.episodes.algorithm == "ga-maddpg"]
-    variants = ["mobile-bs", "fixed-bs"]
-    missing = _needs(list(ep.scenario.unique()), variants)
-    parts, numbers = [], []
-    for where, what in (("first", "in the first tenth"), ("last", "in the last tenth")):
-        ivs = intervals(window_scores(ep, "comm_return", where), by="scenario")
-        if all(v in ivs for v in variants):
-            a, b = ivs["mobile-bs"], ivs["fixed-bs"]
-            parts.append(
-                Part(
-                    f"mobile above fixed {what}",
-                    above(a, b),
-                    f"{fmt_interval(a)} vs {fmt_interval(b)}",
-                )
-            )
-            numbers.append(f"{what}: mobile {fmt_interval(a)}, fixed {fmt_interval(b)}")
-    counts = ep.groupby("scenario", observed=True)["run_id"].nunique()
-    seeds = {f"ga-maddpg ({v})": int(counts[v]) for v in variants if v in counts}
-    return parts, "; ".join(numbers) or "missing", [f"variant {v}" for v in missing], seeds
-
-
-def _claim8(res: ExperimentResults) -> CheckResult:
-    name = "ga-maddpg"
-    changes = loss_change(res.updates[res.updates.algorithm == name])
-    if changes.empty:
-        return [], "missing", [name], {}
-    i = bootstrap_ci(changes["score"].to_numpy(), iqm)
-    part = Part(
-        f"critic loss changes by at most {TOLERANCE:.0%} over the last tenth",
-        within(i, TOLERANCE),
-        f"relative change {fmt_interval(i)}",
-    )
-    return [part], f"relative change of the critic loss {fmt_interval(i)}", [], {name: i.n}
-
-
-CLAIMS: list[Claim] = [
-    Claim(
-        1,
-        "main-comparison",
-        "GA-MADDPG reaches the highest final return of all ten (about -1200 vs -1600 for "
-        "MADDPG and R-MADDPG, Fig. 6)",
-        _claim1,
-    ),
-    Claim(
-        2,
-        "main-comparison",
-        "GA-MADDPG converges faster than MADDPG and R-MADDPG (about 2,000 vs 5,000 episodes)",
-        _claim2,
-    ),
-    Claim(
-        3,
-        "main-comparison",
-        "MADDPG and R-MADDPG beat MASAC, MAPPO, RMAPPO, MAD3PG and MQMIX",
-        _claim3,
-    ),
-    Claim(
-        4,
-        "main-comparison",
-        "Over training, comm return rises, collisions fall, outside times fall to near zero "
-        "(Fig. 5)",
-        _claim4,
-    ),
-    Claim(
-        5,
-        "generalisation-1",
-        "GA-MADDPG highest (about -3000 vs at best -3300, Fig. 9)",
-        _claim1,
-    ),
-    Claim(
-        6,
-        "generalisation-2",
-        "GA-MADDPG highest, MADDPG second (about 200 vs 150, Fig. 10)",
-        _claim6,
-    ),
-    Claim(
-        7,
-        "mobile-vs-fixed-bs",
-        "The mobile BS gives a higher comm return than the fixed BS from the start (Fig. 11)",
-        _claim7,
-    ),
-    Claim(8, "main-comparison", "The critic loss converges (Fig. 7)", _claim8),
-]
 
 
 def check_claim(claim: Claim, results: Results) -> ClaimResult:
@@ -503,6 +336,27 @@ def judge(claim: Claim, res: ExperimentResults | None) -> ClaimResult:
     )
 
 
-def check_claims(results: Results) -> list[ClaimResult]:
-    """All eight claims of SPEC section 10."""
-    return [check_claim(c, results) for c in CLAIMS]
+def claims_blocks(
+    claims: list[ClaimResult], rule: bool = True
+) -> list[Heading | Paragraph | Table | Bullets]:
+    """The report's table of ``claims`` (after the verdict rule where ``rule``) and each
+    claim's parts."""
+    table = Table(
+        ["#", "experiment", "the paper says", "the stored results give", "verdict", "why"],
+        [
+            [str(c.number), c.experiment, c.paper, c.result, str(c.verdict), c.reason]
+            for c in claims
+        ],
+    )
+    blocks: list[Heading | Paragraph | Table | Bullets] = [
+        *([Paragraph(f"Verdict rule. {VERDICT_RULE}")] if rule else []),
+        table,
+        Heading("Claim details", 3),
+    ]
+    for c in claims:
+        items = [f"{p.what}: {p.verdict} ({p.numbers})" for p in c.parts]
+        blocks += [
+            Paragraph(f"Claim {c.number} ({c.verdict}): {c.paper}."),
+            Bullets(items or ["-"]),
+        ]
+    return blocks

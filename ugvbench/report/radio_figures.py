@@ -7,6 +7,10 @@
 - :func:`plot_site_layout`: analogue of the paper's Fig. 4 ("Plan view of base station model
   distribution"): the seven three-sector sites (21 cells), the boresight of every sector and
   the best-server (serving cell) regions of the association rule of SPEC 3.
+- :func:`draw_episode_paths`: one panel of the paper's Fig. 8 (an evaluation episode's UGV and
+  BS paths over the radio map, with the BS where the episode ended), drawn as Fig. 2's panels
+  are; the figure itself is the main comparison's
+  (:mod:`ugvbench.report.studies.main_comparison`), with :func:`paths_legend`.
 - :func:`write_radio_figures`: both figures, as ``fig02-radio-map.<fmt>`` and
   ``fig04-site-layout.<fmt>`` (``ugvbench render radio-map`` calls it).
 
@@ -23,6 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
 from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -30,22 +36,33 @@ from matplotlib.patches import Circle, Rectangle
 
 from ugvbench.env import CommNavConfig, CommNavCore, scenario_config
 from ugvbench.env.radio import RadioModel, grid_axis, grid_points
+from ugvbench.env.render import sir_image_style
 from ugvbench.report.arena import (
     arena_axes,
     draw_circles,
     draw_sites,
+    entity_paths,
     legend_marker,
     num,
     panel_label,
 )
-from ugvbench.report.style import PALETTE, check_formats, new_figure, save_figure, style_context
+from ugvbench.report.style import (
+    PALETTE,
+    check_formats,
+    new_figure,
+    save_figure,
+    style_context,
+    ugv_colour,
+)
 
 __all__ = [
     "FIG_RADIO_MAP",
     "FIG_SITE_LAYOUT",
     "ScenarioLayout",
     "bs_path",
+    "draw_episode_paths",
     "grid_axis",
+    "paths_legend",
     "plot_radio_map",
     "plot_site_layout",
     "scenario_layout",
@@ -441,6 +458,75 @@ def plot_site_layout(
         )
         fig.legend(handles=handles, loc="outside lower center", ncols=3)
     return fig
+
+
+# --- Fig. 8's panels ---------------------------------------------------------------------------
+def draw_episode_paths(
+    ax: Axes, episode: pd.DataFrame, cfg: CommNavConfig, sites: np.ndarray, n: int = 120
+):
+    """One evaluation episode of the trajectories table on ``ax``: the mean SIR (eq. 1-4, no
+    fading) over an ``n`` x ``n`` grid with the mobile BS at its final position, the fixed
+    ``sites``, obstacles and targets, each UGV's path (start, end, number) and the BS's path;
+    returns the SIR image (for a colour bar)."""
+    half = cfg.arena_half
+    bs = entity_paths(episode, "bs")
+    image = ax.imshow(
+        sir_grid(bs[:, -1] if cfg.n_bs else (0.0, 0.0), n, cfg),
+        extent=(-half, half, -half, half),
+        origin="lower",
+        zorder=0,
+        **sir_image_style(cfg),
+    )
+    draw_sites(ax, sites, size=8.0)
+    static = episode[episode.step == 0]
+    draw_circles(
+        ax,
+        static[static.entity == "obstacle"][["x", "y"]].to_numpy(),
+        cfg.obstacle_radius,
+        PALETTE["obstacle"],
+        4,
+    )
+    draw_circles(
+        ax,
+        static[static.entity == "target"][["x", "y"]].to_numpy(),
+        cfg.target_radius,
+        PALETTE["target"],
+        4,
+    )
+    for i, path in enumerate(entity_paths(episode, "ugv")):
+        colour = ugv_colour(i)
+        ax.plot(path[:, 0], path[:, 1], color=colour, lw=1.3, zorder=5)
+        ax.plot(*path[0], "o", ms=5, mfc="white", mec=colour, mew=1.4, zorder=6)
+        draw_circles(ax, path[-1:], cfg.ugv_radius, colour, 6)
+        ax.annotate(
+            str(i + 1),
+            path[-1],
+            xytext=(4, 4),
+            textcoords="offset points",
+            color=colour,
+            fontsize=7,
+            fontweight="bold",
+            zorder=7,
+        )
+    for path in bs:
+        ax.plot(path[:, 0], path[:, 1], color=PALETTE["mobile_bs"], lw=1.2, ls=":", zorder=5)
+        draw_circles(ax, path[-1:], cfg.bs_radius, PALETTE["mobile_bs"], 6)
+    ax.add_patch(Rectangle((-half, -half), 2 * half, 2 * half, fill=False, lw=0.8))
+    arena_axes(ax, half)
+    return image
+
+
+def paths_legend(ugvs: int) -> list[Line2D]:
+    """The legend handles of :func:`draw_episode_paths`'s panels with ``ugvs`` UGVs."""
+    return [
+        *(Line2D([], [], color=ugv_colour(i), lw=1.3, label=f"UGV {i + 1}") for i in range(ugvs)),
+        Line2D([], [], ls="none", marker="o", ms=5, mfc="white", mec="0.3", label="start"),
+        legend_marker("0.3", size=6.0, label="end"),
+        Line2D([], [], color=PALETTE["mobile_bs"], lw=1.2, ls=":", label="mobile BS path"),
+        legend_marker(PALETTE["obstacle"], size=8.0, label="obstacle"),
+        legend_marker(PALETTE["target"], label="target"),
+        legend_marker(PALETTE["site"], marker="*", size=9.0, label="fixed site"),
+    ]
 
 
 # --- both ------------------------------------------------------------------------------------

@@ -49,6 +49,10 @@ class Interval:
         """Whether the two intervals share any value."""
         return self.low <= other.high and other.low <= self.high
 
+    def text(self, spec: str = ".1f") -> str:
+        """``estimate [low, high]``, each formatted by ``spec`` (the report's tables)."""
+        return f"{self.estimate:{spec}} [{self.low:{spec}}, {self.high:{spec}}]"
+
 
 def iqm(x: Sequence[float] | np.ndarray, axis: int = -1) -> np.ndarray | float:
     """Interquartile mean: the mean of the middle 50% (25% trimmed at each end)."""

@@ -10,9 +10,9 @@ from typer.testing import CliRunner
 
 from ugvbench.cli import app
 from ugvbench.evidence.results import load_results
-from ugvbench.experiment.spec import experiment_names, load_spec
+from ugvbench.experiment.spec import load_spec
 from ugvbench.report.build import make_report
-from ugvbench.report.studies import PAPER_EXPERIMENTS, generic, is_paper
+from ugvbench.report.studies import generic
 
 from ..conftest import write_synthetic
 
@@ -52,11 +52,6 @@ def mine(tmp_path: Path) -> tuple[Path, Path]:
     levels = {"maddpg": -10.0, "matd3": 10.0, "random": -35.0, "scripted": 30.0}
     root = write_synthetic(tmp_path / "results", "my-exp", levels, spec=load_spec(str(path)))
     return path, root
-
-
-def test_every_project_spec_has_a_paper_study_and_others_the_generic_one():
-    assert set(experiment_names()) == PAPER_EXPERIMENTS
-    assert not is_paper("my-exp")
 
 
 def test_the_findings_rank_the_learners_and_name_the_references(mine):
@@ -118,3 +113,20 @@ def test_one_learner_gets_its_curves_and_says_why_there_is_no_comparison(tmp_pat
     assert "fewer than two learners" in made.missing_figures["my-exp-improvement"]
     (sentence,) = generic.summary(made.studies["my-exp"])
     assert "it is the only learner" in sentence
+
+
+def test_a_report_computes_the_findings_once_and_draws_every_figure_from_them(
+    mine, tmp_path, monkeypatch
+):
+    path, root = mine
+    calls = []
+    compute = generic.findings
+
+    def counted(res, seed=0):
+        calls.append(res.name)
+        return compute(res, seed)
+
+    monkeypatch.setattr(generic, "findings", counted)
+    made = make_report(root, tmp_path / "r", [str(path)], formats=("png",), jobs=1)
+    assert calls == ["my-exp"]  # once for the section and the four figures
+    assert {f"my-exp-{s}" for s, _, _ in generic.FIGURES} <= set(made.figures)

@@ -14,9 +14,10 @@ precipice"; the statistics of :mod:`ugvbench.report.stats`, on scipy):
   over the runs' range, with a 95% bootstrap band (runs resampled whole); a profile above
   another throughout dominates it stochastically.
 
-:func:`findings` computes the numbers (typed, what tests assert on); :func:`figure_entries` the
-figures' jobs for the report; :func:`blocks` the report's section, its sentences written from
-the findings in one place (:func:`summary`).
+:func:`findings` computes the numbers (typed, what tests assert on), once per report;
+:func:`figure_entries` the figures' jobs for the report, drawn from those findings;
+:func:`blocks` the report's section, its sentences written from the findings in one place
+(:func:`summary`).
 """
 
 from __future__ import annotations
@@ -29,15 +30,16 @@ import numpy as np
 import pandas as pd
 
 from ugvbench.evidence.results import ExperimentResults, Results
-from ugvbench.report.curves import Curve, learning_curve
 from ugvbench.report.document import Block, Paragraph, Table
-from ugvbench.report.figures import (
+from ugvbench.report.drawing import (
+    Curve,
     Drawing,
     FigureEntry,
     MissingData,
     draw_band,
     figure_legend,
     intervals_panel,
+    learning_curve,
     need,
     reference_lines,
 )
@@ -198,17 +200,22 @@ def _legend(fig, axes) -> None:
     figure_legend(fig, axes, loc="outside right center")
 
 
-def _study(results: Results, name: str) -> tuple[ExperimentResults, GenericFindings]:
+def _study(
+    results: Results, name: str, found: GenericFindings | None
+) -> tuple[ExperimentResults, GenericFindings]:
+    """Experiment ``name``'s results and findings (``found``, the report's, else computed)."""
     res = need(results, name)
-    found = findings(res)
+    found = findings(res) if found is None else found
     if not found.variants:
         raise MissingData(f"{name}: no evaluation round stored")
     return res, found
 
 
-def draw_learning_curves(results: Results, name: str) -> Drawing:
+def draw_learning_curves(
+    results: Results, name: str, found: GenericFindings | None = None
+) -> Drawing:
     """Evaluation return over training, per variant: IQM across runs with 95% bands."""
-    res, found = _study(results, name)
+    res, found = _study(results, name, found)
     with style_context():
         fig, axes = _panels(len(found.variants))
         drawn: list[Curve] = []
@@ -238,9 +245,11 @@ def draw_learning_curves(results: Results, name: str) -> Drawing:
     return Drawing(fig, caption)
 
 
-def draw_final_performance(results: Results, name: str) -> Drawing:
+def draw_final_performance(
+    results: Results, name: str, found: GenericFindings | None = None
+) -> Drawing:
     """Final evaluation return per method and variant: IQM and mean with 95% intervals."""
-    res, found = _study(results, name)
+    res, found = _study(results, name, found)
     with style_context():
         rows = len(found.variants)
         height = 0.45 * max(len(found.scores) / rows, 2) + 1.6 * rows
@@ -265,9 +274,9 @@ def draw_final_performance(results: Results, name: str) -> Drawing:
     return Drawing(fig, caption)
 
 
-def draw_improvement(results: Results, name: str) -> Drawing:
+def draw_improvement(results: Results, name: str, found: GenericFindings | None = None) -> Drawing:
     """P(X > Y) for every pair of learners, per variant."""
-    _, found = _study(results, name)
+    _, found = _study(results, name, found)
     if not found.pairs:
         raise MissingData(f"{name}: fewer than two learners with runs in every variant")
     with style_context():
@@ -305,9 +314,9 @@ def draw_improvement(results: Results, name: str) -> Drawing:
     return Drawing(fig, caption)
 
 
-def draw_profiles(results: Results, name: str) -> Drawing:
+def draw_profiles(results: Results, name: str, found: GenericFindings | None = None) -> Drawing:
     """Performance profiles: the fraction of runs above each final return, per variant."""
-    res, found = _study(results, name)
+    res, found = _study(results, name, found)
     with style_context():
         fig, axes = _panels(len(found.variants))
         for ax, variant in zip(axes, found.variants, strict=True):
@@ -346,10 +355,12 @@ FIGURES = (
 )
 
 
-def figure_entries(name: str) -> list[FigureEntry]:
-    """The report's figure jobs of experiment ``name``'s study (stems ``NAME-<figure>``)."""
+def figure_entries(name: str, found: GenericFindings | None = None) -> list[FigureEntry]:
+    """The report's figure jobs of experiment ``name``'s study (stems ``NAME-<figure>``), each
+    drawn from the findings ``found`` (the report computes them once; None: each figure
+    computes them)."""
     return [
-        FigureEntry(f"{name}-{stem}", f"{name}: {title}", partial(draw, name=name))
+        FigureEntry(f"{name}-{stem}", f"{name}: {title}", partial(draw, name=name, found=found))
         for stem, title, draw in FIGURES
     ]
 

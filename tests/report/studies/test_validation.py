@@ -1,4 +1,6 @@
-"""The validation on simple_spread: conversion of stored runs, scores beside the references."""
+"""validation-spread: mpe2 simple_spread's returns in the references' convention (checked
+against the two conventions computed step by step from the same positions), the conversion of
+stored runs, the scores beside the references, the figure and the section's findings."""
 
 import inspect
 import json
@@ -6,18 +8,22 @@ import json
 import numpy as np
 import pytest
 
+from ugvbench.env.mpe2_compat import simple_spread
 from ugvbench.env.pz_batch import load_scenario_module
 from ugvbench.evidence.results import load_experiment, load_results
-from ugvbench.report.figures import extra_validation_spread
-from ugvbench.report.validation import (
+from ugvbench.report.studies.validation import (
     EXPERIMENT,
     REFERENCES,
     SPREAD_DEFAULTS,
+    blocks,
     converted_evals,
+    extra_validation_spread,
+    findings,
+    reference_team_return,
     validation_rows,
 )
 
-from .conftest import SPREAD, write_synthetic
+from ..conftest import SPREAD, write_synthetic
 
 
 @pytest.fixture
@@ -108,3 +114,69 @@ def test_the_figure_draws_both_panels_with_the_references(spread):
     assert {"MAPPO", "MQMIX"} <= labels and "MADDPG" not in labels
     assert sum("at 20M steps" in t for t in labels) == 2  # on-policy's and EPyMARL's MAPPO
     assert "G_ref = 2 N G_bar - N T" in caption and "3 seeds" in caption
+
+
+def test_the_findings_hold_the_rows_or_why_the_runs_are_not_compared(spread, tmp_path):
+    found = findings(load_results(spread, [EXPERIMENT]))
+    assert found is not None and found.error is None
+    assert [r.method for r in found.rows] == [
+        r.method for r in validation_rows(load_experiment(spread, EXPERIMENT))
+    ]
+    assert found.config == {"N": 3, "local_ratio": 0.5, "max_cycles": 25}
+    assert findings(load_results(tmp_path, [EXPERIMENT])) is None  # no run: no section
+    _set_env(spread, "local_ratio", 0.25)
+    refused = findings(load_results(spread, [EXPERIMENT]))
+    assert refused.rows == [] and "local_ratio 0.25" in refused.error
+    (block,) = blocks(refused)  # the section says why, in one paragraph
+    assert refused.error in block.text
+
+
+# --- mpe2 returns in the references' convention ------------------------------------------------
+def _episode(local_ratio: float, seed: int, crowd: bool):
+    """One mpe2 episode under random actions: the mean per-agent return, the sum of K_i,t, and
+    the original MPE team return sum_t (-N D_t - N - sum_i K_i,t) computed from the world."""
+    env = simple_spread().parallel_env(N=3, local_ratio=local_ratio, continuous_actions=True)
+    env.reset(seed=seed)
+    world = env.unwrapped.world
+    if crowd:  # start agents 0 and 1 overlapping, so that collisions happen
+        world.agents[0].state.p_pos = world.agents[1].state.p_pos + 0.02
+    rng = np.random.default_rng(seed)
+    mine, k_sum, ref = 0.0, 0.0, 0.0
+    for _ in range(25):
+        act = {a: rng.uniform(0, 1, 5).astype(np.float32) for a in env.agents}
+        _, rew, *_ = env.step(act)
+        agents, landmarks = world.agents, world.landmarks
+        d = sum(
+            min(np.linalg.norm(a.state.p_pos - lm.state.p_pos) for a in agents) for lm in landmarks
+        )
+        k = [
+            sum(
+                np.linalg.norm(a.state.p_pos - b.state.p_pos) < a.size + b.size
+                for b in agents
+                if b is not a
+            )
+            for a in agents
+        ]
+        mine += np.mean(list(rew.values()))
+        k_sum += sum(k)
+        ref += -3 * d - 3 - sum(k)
+    return mine, k_sum, ref
+
+
+@pytest.mark.parametrize(("local_ratio", "crowd"), [(0.5, True), (0.5, False), (0.2, True)])
+def test_the_conversion_gives_the_original_convention(local_ratio, crowd):
+    mine, k_sum, ref = _episode(local_ratio, seed=3, crowd=crowd)
+    if crowd:
+        assert k_sum > 0  # the collision terms were exercised
+    collisions = None if local_ratio == 0.5 else k_sum
+    got = reference_team_return(mine, local_ratio=local_ratio, collisions=collisions)
+    assert got == pytest.approx(ref, rel=1e-9, abs=1e-6)
+
+
+def test_the_closed_form_at_the_default_ratio_and_bad_input():
+    assert reference_team_return(-7.5) == pytest.approx(-120.0)  # 6 G - 75
+    np.testing.assert_allclose(reference_team_return(np.array([0.0, -10.0])), [-75.0, -135.0])
+    with pytest.raises(ValueError, match="collisions"):
+        reference_team_return(-10.0, local_ratio=0.3)
+    with pytest.raises(ValueError, match="local_ratio"):
+        reference_team_return(-10.0, local_ratio=1.0)

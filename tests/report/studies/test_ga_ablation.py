@@ -1,4 +1,5 @@
-"""Beyond the paper: the GA-MADDPG fitness ablation's figure and claims rows."""
+"""ga-ablation: the GA-MADDPG fitness ablation's figure, claims 9 and 10, and the frozen-genome
+check (a typed finding)."""
 
 import dataclasses
 from pathlib import Path
@@ -7,9 +8,15 @@ from typer.testing import CliRunner
 
 from ugvbench.cli import app
 from ugvbench.evidence.results import Results, load_results
-from ugvbench.report.beyond import check_beyond, extra_ga_ablation, frozen_genome_check
+from ugvbench.report.studies import check_claims
+from ugvbench.report.studies.ga_ablation import (
+    FrozenGenome,
+    extra_ga_ablation,
+    frozen_genome_check,
+    frozen_sentence,
+)
 
-from .conftest import REFERENCES
+from ..conftest import REFERENCES
 
 
 def test_the_ablation_claims_compare_the_controllers_final_returns(write_results):
@@ -18,7 +25,7 @@ def test_the_ablation_claims_compare_the_controllers_final_returns(write_results
     root = write_results("ga-ablation", {"ga-maddpg": 0.0}, seeds=3, variant_levels=levels)
     write_results("main-comparison", REFERENCES, seeds=3)
     results = load_results(root, ["ga-ablation", "main-comparison"])
-    nine, ten, _ = check_beyond(results)
+    nine, ten, _ = check_claims(results, "beyond")
     assert (nine.number, str(nine.verdict)) == (9, "supported"), nine
     assert "update fitness (the paper's)" in nine.result and "return fitness" in nine.result
     assert (ten.number, str(ten.verdict)) == (10, "supported"), ten
@@ -36,10 +43,10 @@ def test_the_ablation_claims_compare_the_controllers_final_returns(write_results
 
 def test_a_missing_controller_or_experiment_is_inconclusive_and_said(write_results):
     root = write_results("mobile-vs-fixed-bs", {"ga-maddpg": 1.0}, seeds=3)
-    nine, *_ = check_beyond(load_results(root, ["ga-ablation"]))
+    nine, *_ = check_claims(load_results(root, ["ga-ablation"]), "beyond")
     assert str(nine.verdict) == "inconclusive" and "ga-ablation is missing" in nine.reason
     root = write_results("ga-ablation", {"ga-maddpg": 1.0}, seeds=2)
-    nine, *_ = check_beyond(load_results(root, ["ga-ablation"]))
+    nine, *_ = check_claims(load_results(root, ["ga-ablation"]), "beyond")
     assert str(nine.verdict) == "inconclusive" and "too few seeds: 2" in nine.reason
 
 
@@ -51,8 +58,8 @@ def test_the_report_checks_the_frozen_genome_against_maddpg_bit_for_bit(tmp_path
         r = CliRunner().invoke(app, cmd)
         assert r.exit_code == 0, r.output
     results = load_results(Path(store), ["ga-ablation", "main-comparison"])
-    said = frozen_genome_check(results)
-    assert said is not None and said.startswith("The frozen genome is MADDPG: its runs at seeds 0")
+    found = frozen_genome_check(results)
+    assert found is not None and found.equal and found.seeds == (0,) and found.differ == ()
     # one evaluation return changed in the last bit: said, as a defect
     main = results.get("main-comparison")
     evals = main.evals.copy()
@@ -60,7 +67,15 @@ def test_the_report_checks_the_frozen_genome_against_maddpg_bit_for_bit(tmp_path
     evals.loc[row, "return"] = float(evals.loc[row, "return"]) * (1 + 2**-52)
     tampered = dataclasses.replace(main, tables={**main.tables, "evals": evals})
     tampered_results = Results(results.root, {**results.experiments, "main-comparison": tampered})
-    said = frozen_genome_check(tampered_results)
-    assert said is not None and "differs from MADDPG at seeds 0" in said
+    found = frozen_genome_check(tampered_results)
+    assert found is not None and not found.equal and found.differ == (0,)
     # main-comparison alone (no ablation): nothing to say
     assert frozen_genome_check(load_results(Path(store), ["main-comparison"])) is None
+
+
+def test_the_frozen_genome_sentence_is_written_from_the_finding():
+    same = frozen_sentence(FrozenGenome((0, 1), ()))
+    assert same.startswith("The frozen genome is MADDPG: its runs at seeds 0, 1 equal")
+    differs = frozen_sentence(FrozenGenome((0, 1, 2), (1,)))
+    assert differs.startswith("The frozen genome differs from MADDPG at seeds 1 (of seeds 0, 1, 2")
+    assert "a defect to report" in differs

@@ -1,36 +1,30 @@
-"""Beyond the paper (issue 17): the experiments a reviewer would ask for, their figures and the
-claims rows they decide, by the report's verdict rule: the fitness ablation (here), the reward
-weights (:mod:`ugvbench.report.sensitivity`) and the number of UGVs
-(:mod:`ugvbench.report.scaling`, claim 11).
+"""ga-ablation (issue 17): is it the genetic algorithm's update-contribution fitness that helps?
 
-``ga-ablation`` (``experiments/ga-ablation.toml``): GA-MADDPG's genome under four controllers on
-``main``, the paper's update-contribution fitness, a return fitness (PBT-style), the frozen
-Table 1 genome (MADDPG itself) and random search. :func:`extra_ga_ablation` draws the return of
-each over training with main-comparison's reference policies, and the critic learning rate each
-controller chose; :data:`BEYOND_CLAIMS` are "the update fitness ends above the return fitness"
-and "above the frozen genome" (final evaluation returns, compared across variants).
+``experiments/ga-ablation.toml``: GA-MADDPG's genome under four controllers on ``main``, the
+paper's update-contribution fitness (Sections 3.4-3.5), a return fitness (PBT-style), the
+frozen Table 1 genome (MADDPG itself) and random search.
+
+Figure ``extra-ga-ablation`` (:func:`extra_ga_ablation`): the return of each controller over
+training, with main-comparison's reference policies, and the critic learning rate each
+controller chose. Claims (numbered after the paper's eight): 9 the update fitness ends above
+the return fitness, 10 above the frozen genome (final evaluation returns, compared across
+variants). Finding (:func:`frozen_genome_check`, a :class:`FrozenGenome`): whether the frozen
+genome's runs equal main-comparison's MADDPG runs of their seeds bit for bit, as they should;
+:func:`frozen_sentence` writes it in the section "Beyond the paper".
 """
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from typing import Any
 
 from ugvbench.algos.registry import ALGORITHMS
 from ugvbench.evidence.results import ExperimentResults, Results
 from ugvbench.evidence.verify import compare_rows
 from ugvbench.experiment.store import LABELS
-from ugvbench.report.claims import (
-    CheckResult,
-    Claim,
-    ClaimResult,
-    Part,
-    above,
-    check_claim,
-    fmt_interval,
-)
-from ugvbench.report.curves import curves
-from ugvbench.report.figures import (
+from ugvbench.report.claims import CheckResult, Claim, Part, above, fmt_interval
+from ugvbench.report.document import Block, Paragraph
+from ugvbench.report.drawing import (
     GA_BINS,
     METRIC_LABELS,
     REFERENCE_STYLES,
@@ -38,23 +32,25 @@ from ugvbench.report.figures import (
     FigureEntry,
     MissingData,
     band_text,
+    curves,
     draw_band,
     gene_bins,
     need,
     reference_levels,
 )
-from ugvbench.report.scaling import SCALING_CLAIM, extra_ugv_scaling
 from ugvbench.report.scores import final_scores, intervals, window_scores
-from ugvbench.report.sensitivity import extra_reward_sensitivity
 from ugvbench.report.style import SERIES, method_colour, method_label, new_figure, style_context
 
 __all__ = [
     "ABLATION",
-    "BEYOND_CLAIMS",
-    "BEYOND_FIGURES",
+    "CLAIMS",
     "CONTROLLERS",
-    "check_beyond",
+    "EXTRAS",
+    "FrozenGenome",
+    "blocks",
+    "extra_ga_ablation",
     "frozen_genome_check",
+    "frozen_sentence",
 ]
 
 ABLATION = "ga-ablation"
@@ -148,7 +144,7 @@ def _variant_above(res: ExperimentResults, rival: str) -> CheckResult:
 
 
 #: Claims the paper implies but never tests, numbered after its eight.
-BEYOND_CLAIMS: list[Claim] = [
+CLAIMS: list[Claim] = [
     Claim(
         9,
         ABLATION,
@@ -163,16 +159,22 @@ BEYOND_CLAIMS: list[Claim] = [
         "MADDPG",
         lambda res: _variant_above(res, "frozen-genome"),
     ),
-    SCALING_CLAIM,
 ]
 
-BEYOND_FIGURES = [
-    FigureEntry("extra-ga-ablation", "GA-MADDPG's fitness ablation", extra_ga_ablation),
-    FigureEntry(
-        "extra-reward-sensitivity", "Ranks under other reward weights", extra_reward_sensitivity
-    ),
-    FigureEntry("extra-ugv-scaling", "More UGVs", extra_ugv_scaling),
-]
+
+# --- the frozen genome is MADDPG ---------------------------------------------------------------
+@dataclass(frozen=True)
+class FrozenGenome:
+    """The ablation's frozen-genome runs against main-comparison's MADDPG runs of their seeds:
+    the seeds compared, and those where the two are not one run bit for bit (a defect)."""
+
+    seeds: tuple[int, ...]
+    differ: tuple[int, ...]
+
+    @property
+    def equal(self) -> bool:
+        """Whether every pair compared is one run bit for bit."""
+        return not self.differ
 
 
 def _same_run_but_the_method(a: dict[str, Any], b: dict[str, Any]) -> bool:
@@ -191,7 +193,7 @@ def _same_run_but_the_method(a: dict[str, Any], b: dict[str, Any]) -> bool:
     return rest(a) == rest(b)
 
 
-def frozen_genome_check(results: Results) -> str | None:
+def frozen_genome_check(results: Results) -> FrozenGenome | None:
     """The frozen genome is MADDPG (docs/algorithms.md, GA-MADDPG): each frozen-genome run of
     the ablation against main-comparison's MADDPG run of its seed, where both are stored at
     one scale with configs equal but for the method; equal when their evaluations and final
@@ -224,20 +226,29 @@ def frozen_genome_check(results: Results) -> str | None:
         sha = [x.get("files", {}).get("policies", {}).get("sha256") for x in (f, m)]
         if not (same and sha[0] is not None and sha[0] == sha[1]):
             differ.append(seed)
-    seeds = ", ".join(str(s) for s in pairs)
-    if not differ:
+    return FrozenGenome(tuple(pairs), tuple(differ))
+
+
+def frozen_sentence(found: FrozenGenome) -> str:
+    """The section's sentence on the frozen genome."""
+    seeds = ", ".join(str(s) for s in found.seeds)
+    if found.equal:
         return (
             f"The frozen genome is MADDPG: its runs at seeds {seeds} equal main-comparison's "
             "MADDPG runs of those seeds bit for bit (evaluations and final paths in every "
             "column, the policies' files by sha256)."
         )
     return (
-        f"The frozen genome differs from MADDPG at seeds {', '.join(map(str, differ))} (of "
-        f"seeds {seeds} compared): its runs should equal main-comparison's MADDPG runs of those "
-        "seeds bit for bit (docs/algorithms.md, GA-MADDPG); a defect to report."
+        f"The frozen genome differs from MADDPG at seeds {', '.join(map(str, found.differ))} "
+        f"(of seeds {seeds} compared): its runs should equal main-comparison's MADDPG runs of "
+        "those seeds bit for bit (docs/algorithms.md, GA-MADDPG); a defect to report."
     )
 
 
-def check_beyond(results: Results) -> list[ClaimResult]:
-    """The claims of :data:`BEYOND_CLAIMS`, by the report's verdict rule."""
-    return [check_claim(c, results) for c in BEYOND_CLAIMS]
+def blocks(found: FrozenGenome) -> list[Block]:
+    """The frozen genome's sentence."""
+    return [Paragraph(frozen_sentence(found))]
+
+
+#: The ablation's figure (beyond the paper).
+EXTRAS = [FigureEntry("extra-ga-ablation", "GA-MADDPG's fitness ablation", extra_ga_ablation)]

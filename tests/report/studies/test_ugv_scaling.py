@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from ugvbench.evidence.results import load_results
-from ugvbench.report.beyond import check_beyond
-from ugvbench.report.scaling import extra_ugv_scaling, scaling_results, sizes
+from ugvbench.report.studies import check_claims
+from ugvbench.report.studies.ugv_scaling import extra_ugv_scaling, scaling_results, sizes
 
 PAIR = {"ga-maddpg": 20.0, "maddpg": 0.0}
 NAMES = ["generalisation-2", "main-comparison", "generalisation-1", "ugv-scaling"]
@@ -30,7 +30,7 @@ def test_the_paper_scenarios_and_the_study_give_five_sizes(write_results):
     }
     assert set(res.evals.algorithm) == set(PAIR)  # the study's methods only
     assert set(res.seeds().values()) == {3}  # and its seeds
-    claim = next(c for c in check_beyond(results) if c.number == 11)
+    claim = next(c for c in check_claims(results, "beyond") if c.number == 11)
     assert str(claim.verdict) == "supported", claim
     assert len(claim.parts) == 5 and claim.parts[0].what.startswith("2 UGVs")
     drawing = extra_ugv_scaling(results)
@@ -45,7 +45,7 @@ def test_the_paper_scenarios_and_the_study_give_five_sizes(write_results):
 @pytest.mark.slow
 def test_a_size_where_ga_maddpg_is_not_above_is_not_supported(write_results):
     root = _write_all(write_results, cell_levels={"ugvs-8": {"ga-maddpg": -60.0}})
-    claim = next(c for c in check_beyond(load_results(root, NAMES)) if c.number == 11)
+    claim = next(c for c in check_claims(load_results(root, NAMES), "beyond") if c.number == 11)
     assert str(claim.verdict) == "not supported"
     assert [str(p.verdict) for p in claim.parts][-1] == "not supported"
 
@@ -54,7 +54,7 @@ def test_missing_scenarios_make_the_claim_inconclusive_and_are_named(write_resul
     root = write_results("ugv-scaling", PAIR, seeds=3)
     write_results("generalisation-1", {"masac": 5.0}, seeds=3)  # neither of the two methods
     write_results("main-comparison", PAIR, seeds=3, budget=200)
-    claim = next(c for c in check_beyond(load_results(root, NAMES)) if c.number == 11)
+    claim = next(c for c in check_claims(load_results(root, NAMES), "beyond") if c.number == 11)
     assert str(claim.verdict) == "inconclusive"
     assert "generalisation-2 (no complete run)" in claim.reason
     assert "generalisation-1 (no run of ga-maddpg, maddpg)" in claim.reason
@@ -66,9 +66,13 @@ def test_missing_scenarios_make_the_claim_inconclusive_and_are_named(write_resul
 
 
 def test_results_that_cannot_be_merged_make_the_claim_inconclusive(write_results, monkeypatch):
-    from ugvbench.report import scaling
+    from ugvbench.report.studies import ugv_scaling
 
     root = _write_all(write_results)
-    monkeypatch.setattr(scaling, "_n_ugvs", lambda res: (_ for _ in ()).throw(ValueError("mix")))
-    claim = next(c for c in check_beyond(load_results(root, NAMES)) if c.number == 11)
+
+    def mixed(res):
+        raise ValueError("mix")
+
+    monkeypatch.setattr(ugv_scaling, "_n_ugvs", mixed)
+    claim = next(c for c in check_claims(load_results(root, NAMES), "beyond") if c.number == 11)
     assert str(claim.verdict) == "inconclusive" and claim.reason == "check failed: mix"

@@ -3,16 +3,26 @@
 import pytest
 
 from ugvbench.evidence.results import load_results
-from ugvbench.report.build import make_report, readme_block
-from ugvbench.report.sensitivity import (
+from ugvbench.report.build import make_report
+from ugvbench.report.claims import ClaimResult, Verdict
+from ugvbench.report.readme import readme_block
+from ugvbench.report.stats import Interval
+from ugvbench.report.studies.reward_sensitivity import (
+    BaselineGap,
+    BestOther,
+    Robustness,
+    SensitivityFindings,
     baseline_gap,
     best_other,
+    best_other_sentence,
     extra_reward_sensitivity,
+    flip_sentences,
+    gap_sentence,
     robustness,
     settings,
 )
 
-from .conftest import ALL_TEN, write_synthetic
+from ..conftest import ALL_TEN, write_synthetic
 
 #: The study's four: GA-MADDPG far above the others, MADDPG and R-MADDPG above RMAPPO.
 FOUR = {m: ALL_TEN[m] for m in ("ga-maddpg", "maddpg", "r-maddpg", "rmappo")}
@@ -39,9 +49,9 @@ def test_every_setting_is_checked_with_the_study_s_methods_and_seeds(write_resul
     assert all(str(p.verdict) == "supported" for p in parts)
     # MATD3 (0) is main-comparison's best other learner, above RMAPPO (-11): the study is told,
     # and what naming it would cost claim 3
-    sentence = best_other(results)
-    assert "RMAPPO, is not the best" in sentence and "should name it" in sentence
-    assert "claim 3 would then have none of its losers" in sentence
+    fourth = best_other(results)
+    assert fourth.fourth == ("rmappo",) and fourth.best == "matd3" and fourth.others == 7
+    assert fourth.checked and not fourth.chosen and fourth.costs_claim3
 
 
 @pytest.mark.slow
@@ -53,7 +63,8 @@ def test_a_verdict_that_flips_is_said_in_the_summary_and_the_readme(write_result
     cells = {"comm-double": {"ga-maddpg": -80.0}, "dist-half": {"ga-maddpg": -10.0}}
     root = write_results("reward-sensitivity", FOUR, seeds=3, cell_levels=cells)
     results = load_results(root, NAMES)
-    assert best_other(results).startswith("The study's fourth method, RMAPPO, is the best")
+    fourth = best_other(results)
+    assert fourth.best == "rmappo" and fourth.chosen and not fourth.costs_claim3
     one = robustness(results)[0]
     assert one.flips
     assert str(one.verdicts["w_comm 1"].verdict) == "not supported"
@@ -68,12 +79,14 @@ def test_a_verdict_that_flips_is_said_in_the_summary_and_the_readme(write_result
     ranks = list(ga.get_ydata())  # per setting; level with MADDPG at w_dist 0.5
     assert ranks[:3] == [1, 1, 4] and ranks[4] == 1
     made = make_report(root, tmp_path / "report", NAMES, formats=("png",), jobs=1)
-    assert "Claim 1's verdict flips with the reward weights" in made.summary()
+    found = made.findings["reward-sensitivity"]
+    assert [r.number for r in found.flipped] == [1]
+    # the flip is the report's and the README's headline, and the table has every setting
+    (flip,) = flip_sentences(found)
+    assert made.headlines == [flip] and made.summary().endswith(flip)
     text = (tmp_path / "report" / "report.md").read_text()
-    assert (
-        "Claim 1's verdict flips" in text and r"| claim | SPEC 5's weights | w\_comm 0.25 |" in text
-    )
-    assert "Claim 1's verdict flips" in readme_block(made, "results", "fig06.png")
+    assert r"| claim | SPEC 5's weights | w\_comm 0.25 |" in text
+    assert flip in readme_block(made, "results", "fig06.png")
 
 
 @pytest.mark.slow
@@ -82,8 +95,11 @@ def test_missing_settings_are_columns_and_one_seed_keeps_nothing(write_results, 
     root = write_results("reward-sensitivity", FOUR, seeds=3, budget=200, variants=["dist-half"])
     results = load_results(root, NAMES)
     assert list(settings(results)) == ["w_dist 0.5"]  # main-comparison: another budget
-    assert "stored at the small scale with 100 episodes, the study at the small with 200" in (
-        baseline_gap(results)
+    gap = baseline_gap(results)
+    assert gap.kind == "mismatch"
+    assert (
+        gap.mismatch
+        == "stored at the small scale with 100 episodes, the study at the small with 200"
     )
     one = robustness(results)[0]
     assert list(one.verdicts) == LABELS and one.verdicts["w_comm 1"] is None
@@ -99,7 +115,7 @@ def test_missing_settings_are_columns_and_one_seed_keeps_nothing(write_results, 
     assert {str(r.verdict) for r in one.verdicts.values() if r} == {"inconclusive"}
     assert one.summary().startswith("inconclusive in the 4 of 5 settings stored")
     # the report keeps the rows it printed, claim by claim
-    kept = [(r.number, r.summary()) for r in made.sensitivity]
+    kept = [(r.number, r.summary()) for r in made.findings["reward-sensitivity"].rows]
     assert kept == [(r.number, r.summary()) for r in robustness(results)]
     assert [n for n, _ in kept] == [1, 2, 3]
 
@@ -123,3 +139,35 @@ def test_a_setting_that_lacks_some_of_the_study_s_runs_is_drawn_but_not_ranked(w
     # panel (b) still shows what each partial setting holds
     labels = [t.get_text() for t in right.get_yticklabels()]
     assert "w_comm 0.25: GA-MADDPG" in labels and "w_comm 0.25: MADDPG" not in labels
+
+
+def test_the_sentences_are_written_from_the_findings():
+    iv = Interval(0.0, -1.0, 1.0, 3)
+    other = BestOther(("rmappo",), 7, best="matd3", score=iv, scale="small")
+    text = best_other_sentence(other)
+    assert text.startswith(
+        "The study's fourth method, RMAPPO, is not the best of main-comparison's"
+    )
+    assert "should name it" in text and "claim 3 would then have none of its losers" in text
+    chosen = BestOther(("rmappo",), 7, best="rmappo", score=iv, scale="small")
+    assert best_other_sentence(chosen).startswith("The study's fourth method, RMAPPO, is the best")
+    apart = BestOther(("rmappo",), 7, mismatch="stored at the paper scale")
+    assert not apart.checked and "is not checked against main-comparison: it is stored" in (
+        best_other_sentence(apart)
+    )
+    assert "holds no other learner yet" in best_other_sentence(BestOther(("rmappo",), 0))
+    assert gap_sentence(BaselineGap("no-run")) == "main-comparison has no complete run"
+    assert gap_sentence(BaselineGap("mismatch", "stored at x")) == "main-comparison is stored at x"
+    assert "no run of the study's methods" in gap_sentence(BaselineGap("no-methods"))
+
+    def verdict(v: Verdict) -> ClaimResult:
+        return ClaimResult(2, "reward-sensitivity", "claim", "result", v, "why")
+
+    kept = Robustness(1, {"a": verdict(Verdict.SUPPORTED), "b": None})
+    flips = Robustness(2, {"a": verdict(Verdict.SUPPORTED), "b": verdict(Verdict.NOT_SUPPORTED)})
+    found = SensitivityFindings([kept, flips], None, None)
+    assert found.flipped == [flips]
+    assert flip_sentences(found) == [
+        "Claim 2's verdict flips with the reward weights (reward-sensitivity): supported at a; "
+        "not supported at b."
+    ]

@@ -20,11 +20,19 @@ import pandas as pd
 
 from ugvbench.evidence.results import ExperimentResults, Results, merged
 from ugvbench.report.claims import CheckResult, Claim, Part, Verdict, above, fmt_interval
-from ugvbench.report.figures import Drawing, MissingData, need
+from ugvbench.report.drawing import Drawing, FigureEntry, MissingData, need
 from ugvbench.report.scores import final_scores, intervals
 from ugvbench.report.style import method_colour, method_label, new_figure, style_context
 
-__all__ = ["SCALING", "SCALING_CLAIM", "SOURCES", "extra_ugv_scaling", "scaling_results", "sizes"]
+__all__ = [
+    "EXTRAS",
+    "SCALING",
+    "SCALING_CLAIM",
+    "SOURCES",
+    "extra_ugv_scaling",
+    "scaling_results",
+    "sizes",
+]
 
 SCALING = "ugv-scaling"
 #: The paper's experiments that give the study its smaller teams.
@@ -189,3 +197,7 @@ def extra_ugv_scaling(results: Results) -> Drawing:
         f"median per size. Seeds per point: {'/'.join(map(str, seeds))}."
     )
     return Drawing(fig, caption)
+
+
+#: The study's figure (beyond the paper).
+EXTRAS = [FigureEntry("extra-ugv-scaling", "More UGVs", extra_ugv_scaling)]

@@ -10,40 +10,53 @@ four).
 Each setting is an experiment of its own (:func:`settings`), on which claims 1-3 are checked by
 the report's rule (:func:`~ugvbench.report.claims.judge`, on the study's methods: claim 1 is
 "GA-MADDPG above the other three", claim 3 the pairs of MADDPG and R-MADDPG against the losers
-the study has). :func:`robustness` says, per claim, whether its verdict is the same in every
-setting, or flips (supported in one, not supported in another). :func:`extra_reward_sensitivity`
-draws the final-return rank of each method per setting and the returns behind the ranks.
+the study has; the claims are :mod:`ugvbench.report.studies.main_comparison`'s).
+:func:`robustness` says, per claim, whether its verdict is the same in every setting, or flips
+(supported in one, not supported in another). :func:`extra_reward_sensitivity` draws the
+final-return rank of each method per setting and the returns behind the ranks.
+
+Findings (:func:`findings`, a :class:`SensitivityFindings`): the claims' verdicts per setting
+(:class:`Robustness`), why main-comparison gives no setting of SPEC 5's weights where it does
+not (:class:`BaselineGap`) and whether the study's fourth method is main-comparison's best
+learner outside the paper's leaders (:class:`BestOther`). The sentences are written from them
+in one place (:func:`gap_sentence`, :func:`best_other_sentence`, :func:`flip_sentences`), and
+:func:`blocks` writes the table "Claims 1-3 under other reward weights".
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal
 
 from ugvbench.env.config import REWARD_DEFAULTS, REWARD_VERSION
 from ugvbench.evidence.results import ExperimentResults, Results
-from ugvbench.report.claims import (
-    CLAIM3_LOSERS,
-    CLAIMS,
-    ClaimResult,
-    Verdict,
-    fmt_interval,
-    judge,
-)
-from ugvbench.report.figures import Drawing, MissingData, intervals_panel, need
+from ugvbench.report.claims import ClaimResult, Verdict, fmt_interval, judge
+from ugvbench.report.document import Block, Heading, Paragraph, Table
+from ugvbench.report.drawing import Drawing, FigureEntry, MissingData, intervals_panel, need
 from ugvbench.report.scores import final_scores, intervals
-from ugvbench.report.stats import Interval
+from ugvbench.report.studies.main_comparison import CLAIM3_LOSERS, CLAIMS
 from ugvbench.report.style import method_colour, method_label, new_figure, style_context
+
+if TYPE_CHECKING:
+    from ugvbench.report.stats import Interval
 
 __all__ = [
     "BASELINE",
+    "EXTRAS",
     "SENSITIVITY",
+    "BaselineGap",
+    "BestOther",
     "Robustness",
+    "SensitivityFindings",
     "baseline_gap",
     "best_other",
+    "best_other_sentence",
+    "blocks",
     "expected_settings",
     "extra_reward_sensitivity",
+    "findings",
     "flip_sentences",
+    "gap_sentence",
     "partial_settings",
     "robustness",
     "settings",
@@ -86,17 +99,28 @@ def expected_settings(res: ExperimentResults) -> dict[str, str]:
     return out
 
 
-def baseline_gap(results: Results) -> str | None:
-    """Why main-comparison gives no setting of SPEC 5's weights (None when it does)."""
+@dataclass(frozen=True)
+class BaselineGap:
+    """Why main-comparison gives no setting of SPEC 5's weights: it has no complete run
+    (``no-run``), is stored at another scale or budget than the study (``mismatch``, with the
+    loader's account of how), or has no run of the study's methods (``no-methods``)."""
+
+    kind: Literal["no-run", "mismatch", "no-methods"]
+    mismatch: str | None = None
+
+
+def baseline_gap(results: Results) -> BaselineGap | None:
+    """Why main-comparison gives no setting of SPEC 5's weights (None when it does, or without
+    the study)."""
     res, main = results.get(SENSITIVITY), results.get(BASELINE)
     if res is None:
         return None
     if main is None:
-        return f"{BASELINE} has no complete run"
+        return BaselineGap("no-run")
     if why := main.mismatch(res):
-        return f"{BASELINE} is {why}"
+        return BaselineGap("mismatch", why)
     if not main.select(methods=res.expected_methods).available:
-        return f"{BASELINE} has no run of the study's methods"
+        return BaselineGap("no-methods")
     return None
 
 
@@ -120,43 +144,53 @@ def settings(results: Results) -> dict[str, ExperimentResults]:
     return out
 
 
-def best_other(results: Results) -> str | None:
-    """The sentence on the study's fourth method: whether it is main-comparison's best
-    learner outside :data:`LEADERS` at the study's scale and budget, and what naming another
-    would cost claim 3 (None without both experiments)."""
+@dataclass(frozen=True)
+class BestOther:
+    """The study's fourth method against main-comparison's best learner outside
+    :data:`LEADERS` (final evaluation return, IQM), at the scale main-comparison is read."""
+
+    #: the study's methods outside :data:`LEADERS`
+    fourth: tuple[str, ...]
+    #: main-comparison's learners outside :data:`LEADERS`
+    others: int
+    #: why main-comparison is not compared with the study (another scale or budget), or None
+    mismatch: str | None = None
+    #: main-comparison's best learner outside :data:`LEADERS` (None: not compared)
+    best: str | None = None
+    score: Interval | None = None
+    scale: str | None = None
+
+    @property
+    def checked(self) -> bool:
+        """Whether main-comparison's best other learner was found."""
+        return self.best is not None
+
+    @property
+    def chosen(self) -> bool:
+        """Whether the study names main-comparison's best other learner."""
+        return self.best is not None and self.best in self.fourth
+
+    @property
+    def costs_claim3(self) -> bool:
+        """Whether naming the best other would leave claim 3 none of its losers to test."""
+        return self.best is not None and self.best not in CLAIM3_LOSERS
+
+
+def best_other(results: Results) -> BestOther | None:
+    """Whether the study's fourth method is main-comparison's best learner outside
+    :data:`LEADERS` at the study's scale and budget (None without both experiments)."""
     res, main = results.get(SENSITIVITY), results.get(BASELINE)
     if res is None or main is None:
         return None
-    fourth = ", ".join(method_label(m) for m in res.expected_methods if m not in LEADERS)
+    fourth = tuple(m for m in res.expected_methods if m not in LEADERS)
     others = [m for m in main.learners() if m not in LEADERS]
     if why := main.mismatch(res):
-        return (
-            f"The study's fourth method ({fourth}) is not checked against main-comparison: it "
-            f"is {why}."
-        )
+        return BestOther(fourth, len(others), mismatch=why)
     if not others:
-        return (
-            f"The study's fourth method ({fourth}) is not checked: main-comparison holds no "
-            "other learner yet."
-        )
+        return BestOther(fourth, 0)
     ivs = intervals(final_scores(main.evals[main.evals.algorithm.isin(others)]))
     best = max(ivs, key=lambda m: ivs[m].estimate)
-    chosen = best in res.expected_methods
-    text = (
-        f"The study's fourth method, {fourth}, {'is' if chosen else 'is not'} the best of "
-        f"main-comparison's other learners at the {main.scale} scale: {method_label(best)} "
-        f"{fmt_interval(ivs[best])} (final evaluation return, IQM [95% interval]; of "
-        f"{len(others)} other learner{'s' * (len(others) != 1)} stored)"
-    )
-    if chosen:
-        return text + "."
-    cost = (
-        ""
-        if best in CLAIM3_LOSERS
-        else f" (claim 3 would then have none of its losers to test: {method_label(best)} is "
-        "not one of them)"
-    )
-    return text + f"; the study should name it in experiments/{SENSITIVITY}.toml{cost}."
+    return BestOther(fourth, len(others), best=best, score=ivs[best], scale=main.scale)
 
 
 @dataclass(frozen=True)
@@ -208,16 +242,6 @@ def robustness(results: Results) -> list[Robustness]:
     return [
         Robustness(c.number, {k: judge(c, found[k]) if k in found else None for k in labels})
         for c in claims
-    ]
-
-
-def flip_sentences(rows: list[Robustness]) -> list[str]:
-    """One sentence per claim whose verdict flips between settings (the report's summary)."""
-    return [
-        f"Claim {r.number}'s verdict flips with the reward weights (reward-sensitivity): "
-        f"{r.summary().removeprefix('flips: ')}."
-        for r in rows
-        if r.flips
     ]
 
 
@@ -322,3 +346,115 @@ def extra_reward_sensitivity(results: Results) -> Drawing:
             + "."
         )
     return Drawing(fig, caption)
+
+
+# --- the findings and the report's section -----------------------------------------------------
+@dataclass(frozen=True)
+class SensitivityFindings:
+    """What the study found: claims 1-3 per setting (none without the study), why
+    main-comparison gives no setting of SPEC 5's weights, and the fourth method's check."""
+
+    rows: list[Robustness]
+    gap: BaselineGap | None
+    fourth: BestOther | None
+
+    @property
+    def flipped(self) -> list[Robustness]:
+        """The claims whose verdict flips between settings."""
+        return [r for r in self.rows if r.flips]
+
+
+def findings(results: Results) -> SensitivityFindings:
+    """The study's findings from ``results``."""
+    return SensitivityFindings(robustness(results), baseline_gap(results), best_other(results))
+
+
+def gap_sentence(gap: BaselineGap) -> str:
+    """Why main-comparison gives no setting of SPEC 5's weights, as the section says it."""
+    if gap.kind == "no-run":
+        return f"{BASELINE} has no complete run"
+    if gap.kind == "mismatch":
+        return f"{BASELINE} is {gap.mismatch}"
+    return f"{BASELINE} has no run of the study's methods"
+
+
+def best_other_sentence(found: BestOther) -> str:
+    """The sentence on the study's fourth method: whether it is main-comparison's best
+    learner outside :data:`LEADERS`, and what naming another would cost claim 3."""
+    fourth = ", ".join(method_label(m) for m in found.fourth)
+    if found.mismatch is not None:
+        return (
+            f"The study's fourth method ({fourth}) is not checked against main-comparison: it "
+            f"is {found.mismatch}."
+        )
+    if found.best is None or found.score is None:
+        return (
+            f"The study's fourth method ({fourth}) is not checked: main-comparison holds no "
+            "other learner yet."
+        )
+    text = (
+        f"The study's fourth method, {fourth}, {'is' if found.chosen else 'is not'} the best of "
+        f"main-comparison's other learners at the {found.scale} scale: "
+        f"{method_label(found.best)} {fmt_interval(found.score)} (final evaluation return, IQM "
+        f"[95% interval]; of {found.others} other learner{'s' * (found.others != 1)} stored)"
+    )
+    if found.chosen:
+        return text + "."
+    cost = (
+        f" (claim 3 would then have none of its losers to test: {method_label(found.best)} is "
+        "not one of them)"
+        if found.costs_claim3
+        else ""
+    )
+    return text + f"; the study should name it in experiments/{SENSITIVITY}.toml{cost}."
+
+
+def flip_sentences(found: SensitivityFindings) -> list[str]:
+    """One sentence per claim whose verdict flips between settings (the report's summary)."""
+    return [
+        f"Claim {r.number}'s verdict flips with the reward weights (reward-sensitivity): "
+        f"{r.summary().removeprefix('flips: ')}."
+        for r in found.flipped
+    ]
+
+
+def blocks(found: SensitivityFindings) -> list[Block]:
+    """Claims 1-3 in every reward setting of reward-sensitivity, and whether each is kept."""
+    head = Heading("Claims 1-3 under other reward weights", 3)
+    rows = found.rows
+    if not rows:
+        return [head, Paragraph(f"{SENSITIVITY}: no complete run stored.")]
+    labels = list(rows[0].verdicts)
+    notes = [
+        f"{SENSITIVITY}: claims 1-3 checked by the same rule on the study's methods and seeds in "
+        "each setting (one reward weight halved or doubled; both at 1 is main-comparison's runs "
+        "of the same methods and first seeds, where stored at the same scale and budget). A "
+        "verdict flips when it is supported in one setting and not supported in another."
+    ]
+    if found.gap is not None:
+        notes.append(f"No setting of SPEC 5's weights: {gap_sentence(found.gap)}.")
+    if found.fourth is not None:
+        notes.append(best_other_sentence(found.fourth))
+    table = Table(
+        ["claim", *labels, "in every setting"],
+        [
+            [
+                str(r.number),
+                *(
+                    str(v.verdict) if (v := r.verdicts[k]) is not None else "missing"
+                    for k in labels
+                ),
+                r.summary(),
+            ]
+            for r in rows
+        ],
+    )
+    return [head, Paragraph(" ".join(notes)), table]
+
+
+#: The study's figure (beyond the paper).
+EXTRAS = [
+    FigureEntry(
+        "extra-reward-sensitivity", "Ranks under other reward weights", extra_reward_sensitivity
+    ),
+]
