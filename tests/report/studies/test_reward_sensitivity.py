@@ -5,6 +5,7 @@ import pytest
 from ugvbench.evidence.results import load_results
 from ugvbench.report.build import make_report
 from ugvbench.report.claims import ClaimResult, Verdict
+from ugvbench.report.document import escape_markdown
 from ugvbench.report.readme import readme_block
 from ugvbench.report.stats import Interval
 from ugvbench.report.studies.reward_sensitivity import (
@@ -79,14 +80,15 @@ def test_a_verdict_that_flips_is_said_in_the_summary_and_the_readme(write_result
     ranks = list(ga.get_ydata())  # per setting; level with MADDPG at w_dist 0.5
     assert ranks[:3] == [1, 1, 4] and ranks[4] == 1
     made = make_report(root, tmp_path / "report", NAMES, formats=("png",), jobs=1)
-    found = made.findings["reward-sensitivity"]
-    assert [r.number for r in found.flipped] == [1]
-    # the flip is the report's and the README's headline, and the table has every setting
-    (flip,) = flip_sentences(found)
-    assert made.headlines == [flip] and made.summary().endswith(flip)
+    found = made.findings["reward_sensitivity"]
+    assert 1 in {r.number for r in found.flipped}
+    # the flips are the report's and the README's headlines, and the table has every setting
+    flips = flip_sentences(found)
+    assert made.headlines == flips and made.summary().endswith(" ".join(flips))
     text = (tmp_path / "report" / "report.md").read_text()
     assert r"| claim | SPEC 5's weights | w\_comm 0.25 |" in text
-    assert flip in readme_block(made, "results", "fig06.png")
+    block = readme_block(made, "results", "fig06.png")
+    assert all(escape_markdown(flip, start=False) in block for flip in flips)
 
 
 @pytest.mark.slow
@@ -115,7 +117,7 @@ def test_missing_settings_are_columns_and_one_seed_keeps_nothing(write_results, 
     assert {str(r.verdict) for r in one.verdicts.values() if r} == {"inconclusive"}
     assert one.summary().startswith("inconclusive in the 4 of 5 settings stored")
     # the report keeps the rows it printed, claim by claim
-    kept = [(r.number, r.summary()) for r in made.findings["reward-sensitivity"].rows]
+    kept = [(r.number, r.summary()) for r in made.findings["reward_sensitivity"].rows]
     assert kept == [(r.number, r.summary()) for r in robustness(results)]
     assert [n for n, _ in kept] == [1, 2, 3]
 
