@@ -50,3 +50,18 @@ def test_render_report_and_train_refuse_an_output_folder_that_is_a_link(tmp_path
         assert res.exit_code == 2 and "Traceback" not in res.output, res.output
         assert f"{results / 'report'}: a symbolic link (to {elsewhere})" in out, out
         assert not any(elsewhere.iterdir())  # nothing written there
+
+
+@pytest.mark.parametrize("fmt", ["png", "pdf", "svg"])
+def test_the_same_figure_gives_the_same_bytes_at_any_time(tmp_path, fmt, monkeypatch):
+    import time
+
+    def draw(out):
+        fig = new_figure()
+        fig.add_subplot().plot([0, 1], [1, 0])
+        return save_figure(fig, out, "fig", (fmt,))[0].read_bytes()
+
+    first = draw(tmp_path / "a")
+    later = time.time() + 86_400 * 400  # a year and a month later
+    monkeypatch.setattr(time, "time", lambda: later)
+    assert draw(tmp_path / "b") == first

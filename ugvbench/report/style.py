@@ -133,6 +133,7 @@ STYLE: dict[str, Any] = {
     "pdf.fonttype": 42,  # TrueType in PDF/PS: editable text, accepted by publishers
     "ps.fonttype": 42,
     "svg.fonttype": "none",
+    "svg.hashsalt": "ugvbench",  # SVG's element ids from a fixed salt: the same figure, the same file
 }
 
 
@@ -182,6 +183,16 @@ def check_formats(formats: Sequence[str]) -> tuple[str, ...]:
     return tuple(out)
 
 
+#: The metadata that would stamp a file with the time it was written: left out, so that the same
+#: results give the same files in every format (PNG records none).
+UNDATED: dict[str, dict[str, None]] = {
+    "pdf": {"CreationDate": None},
+    "svg": {"Date": None},
+    "ps": {"CreationDate": None},
+    "eps": {"CreationDate": None},
+}
+
+
 def save_figure(
     fig: Figure,
     out_dir: Path,
@@ -192,7 +203,7 @@ def save_figure(
     """Write ``fig`` as ``out_dir/stem.<fmt>`` for each format, then close it.
 
     Creates ``out_dir`` if needed; raster formats are written at ``dpi``. Returns the paths in
-    the order of ``formats``. Raises :class:`ValueError` for an unknown format before writing.
+    the order of ``formats``; no file records when it was written (:data:`UNDATED`). Raises :class:`ValueError` for an unknown format before writing.
     Each file is drawn into a new temporary file and renamed into place
     (:func:`~ugvbench.experiment.run_files.atomic_write`): a symbolic or hard link planted at
     a figure's name is replaced, never written through, and an ``out_dir`` that is a symbolic
@@ -207,7 +218,10 @@ def save_figure(
         with style_context():
             for fmt in fmts:
                 path = out_dir / f"{stem}.{fmt}"
-                atomic_write(path, lambda tmp, f=fmt: fig.savefig(tmp, format=f, dpi=dpi))
+                meta = UNDATED.get(fmt)
+                atomic_write(
+                    path, lambda tmp, f=fmt, m=meta: fig.savefig(tmp, format=f, dpi=dpi, metadata=m)
+                )
                 paths.append(path)
     finally:
         _close(fig)
