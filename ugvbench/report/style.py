@@ -133,7 +133,8 @@ STYLE: dict[str, Any] = {
     "pdf.fonttype": 42,  # TrueType in PDF/PS: editable text, accepted by publishers
     "ps.fonttype": 42,
     "svg.fonttype": "none",
-    "svg.hashsalt": "ugvbench",  # SVG's element ids from a fixed salt: the same figure, the same file
+    # SVG's element ids from a fixed salt: the same figure, the same file
+    "svg.hashsalt": "ugvbench",
 }
 
 
@@ -203,7 +204,8 @@ def save_figure(
     """Write ``fig`` as ``out_dir/stem.<fmt>`` for each format, then close it.
 
     Creates ``out_dir`` if needed; raster formats are written at ``dpi``. Returns the paths in
-    the order of ``formats``; no file records when it was written (:data:`UNDATED`). Raises :class:`ValueError` for an unknown format before writing.
+    the order of ``formats``; no file records when it was written (:data:`UNDATED`). Raises
+    :class:`ValueError` for an unknown format before writing.
     Each file is drawn into a new temporary file and renamed into place
     (:func:`~ugvbench.experiment.run_files.atomic_write`): a symbolic or hard link planted at
     a figure's name is replaced, never written through, and an ``out_dir`` that is a symbolic
