@@ -59,6 +59,7 @@ def test_importing_ugvbench_gives_an_avx2_cpus_numbers():
     assert not set(held["numpy"]) & set(ABOVE_AVX2) and held["torch"] in ("AVX2", "DEFAULT")
 
 
+@pytest.mark.slow
 def test_libraries_imported_first_or_the_users_setting_are_kept():
     alone = _probe("", {})
     assert _probe("import numpy, torch, ugvbench", {}) == alone  # they chose before ugvbench

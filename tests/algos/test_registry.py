@@ -118,6 +118,7 @@ def _plugin(folder, entry_points: str, module: str = PLUGIN):
     return folder
 
 
+@pytest.mark.slow
 def test_a_method_outside_the_package_registers_by_its_entry_point(tmp_path, monkeypatch):
     """A package declaring the entry point: its method is registered, trains and is swept (in
     the sweep's worker processes too) and reported, and nothing in ugvbench was edited."""

@@ -4,6 +4,7 @@ JSON, every value the store's, in marl-eval's nesting."""
 import json
 
 import pandas as pd
+import pytest
 from typer.testing import CliRunner
 
 from tests.report.conftest import FIVE, REFERENCES, write_synthetic
@@ -30,6 +31,7 @@ def _rows(data: dict) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=columns)
 
 
+@pytest.mark.slow
 def test_a_store_and_its_bundle_export_the_same_marl_eval_file(tmp_path):
     root = write_synthetic(tmp_path / "r", "generalisation-2", {**FIVE, **REFERENCES}, seeds=3)
     export_bundle(root, tmp_path / "b")

@@ -19,6 +19,7 @@ from ugvbench.experiment.store import ExperimentStore
 from ugvbench.experiment.sweep import run_sweep
 
 
+@pytest.mark.slow
 def test_a_real_run_made_again_reproduces_the_bundle_to_the_bit(tmp_path):
     """A smoke-scale GA-MADDPG run, trained twice in separate sweeps: its bundle is verified,
     weights, updates, evaluations and paths identical to the file."""

@@ -162,6 +162,7 @@ update_every = 5
 """
 
 
+@pytest.mark.slow
 def test_a_sweep_stores_runs_on_simple_spread_and_resumes(tmp_path):
     path = tmp_path / "tiny-spread.toml"
     path.write_text(SPREAD_SPEC)

@@ -46,7 +46,15 @@ def test_sweep_stores_every_run_and_resumes(tiny_spec, tmp_path):
     assert len(forced.completed) == 4
 
 
-@pytest.mark.parametrize("mode", ["raise", "die", "kill"])
+# a worker that raises in the fast tier; one that dies or is killed (signals) in the slow one
+@pytest.mark.parametrize(
+    "mode",
+    [
+        "raise",
+        pytest.param("die", marks=pytest.mark.slow),
+        pytest.param("kill", marks=pytest.mark.slow),
+    ],
+)
 def test_a_failing_run_does_not_stop_the_others(tiny_spec, tmp_path, monkeypatch, mode):
     runs = _runs(tiny_spec, algorithms=["maddpg", "random"])
     monkeypatch.setenv("UGVBENCH_FAULT", f"{mode}:1")
@@ -94,6 +102,7 @@ def test_a_folder_of_another_schema_is_refused_untouched(tiny_spec, tmp_path):
     assert sorted(p.name for p in marker.parent.iterdir()) == ["store.json"]
 
 
+@pytest.mark.slow
 def test_resume_after_sigkill_gives_the_uninterrupted_results(tiny_spec, tmp_path):
     """A sweep killed with SIGKILL mid-way, then rerun, ends with the same tables (bit for bit
     apart from wall-clock columns) as a sweep that was never interrupted."""

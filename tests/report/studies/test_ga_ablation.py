@@ -4,6 +4,7 @@ check (a typed finding)."""
 import dataclasses
 from pathlib import Path
 
+import pytest
 from typer.testing import CliRunner
 
 from ugvbench.cli import app
@@ -50,6 +51,7 @@ def test_a_missing_controller_or_experiment_is_inconclusive_and_said(write_resul
     assert str(nine.verdict) == "inconclusive" and "too few seeds: 2" in nine.reason
 
 
+@pytest.mark.slow
 def test_the_report_checks_the_frozen_genome_against_maddpg_bit_for_bit(tmp_path: Path):
     # the smoke scale: its specs widen GA-MADDPG's batch_size_bounds to hold its minibatch
     store = str(tmp_path / "store")

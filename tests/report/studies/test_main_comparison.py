@@ -61,6 +61,7 @@ def test_a_method_that_never_improves_counts_its_budget_in_the_speed_claim(write
     assert "runs that never reach it count their budget: MADDPG 5" in c[2].result
 
 
+@pytest.mark.slow
 def test_trend_and_convergence_claims_fail_when_training_worsens(write_results):
     root = write_results("main-comparison", ALL_TEN, worsening=True)
     c = _claims(root, ["main-comparison"])

@@ -122,6 +122,7 @@ def test_missing_settings_are_columns_and_one_seed_keeps_nothing(write_results, 
     assert [n for n, _ in kept] == [1, 2, 3]
 
 
+@pytest.mark.slow
 def test_a_setting_that_lacks_some_of_the_study_s_runs_is_drawn_but_not_ranked(write_results):
     write_results("main-comparison", ALL_TEN, seeds=3)
     write_results("reward-sensitivity", FOUR, seeds=3, variants=["dist-half", "dist-double"])

@@ -65,6 +65,7 @@ def test_missing_scenarios_make_the_claim_inconclusive_and_are_named(write_resul
     assert "the estimates alone would say supported" in claim.reason
 
 
+@pytest.mark.slow
 def test_results_that_cannot_be_merged_make_the_claim_inconclusive(write_results, monkeypatch):
     from ugvbench.report.studies import ugv_scaling
 
