@@ -41,27 +41,28 @@ def _split(text: str, name: str) -> tuple[str, str, str]:
     return head, body, tail
 
 
-def stale(root: Path) -> list[str]:
-    """The files under ``root`` whose generated table is not the one the declarations give."""
+def _outdated(root: Path) -> list[tuple[str, str]]:
+    """The files under ``root`` whose generated table is not the one the declarations give,
+    each with its text as it should be."""
     out = []
     for name, block in generated().items():
-        _, body, _ = _split((root / name).read_text(encoding="utf-8"), name)
+        head, body, tail = _split((root / name).read_text(encoding="utf-8"), name)
         if body.strip("\n") != block:
-            out.append(name)
+            out.append((name, f"{head}{BEGIN}\n{block}\n{END}{tail}"))
     return out
+
+
+def stale(root: Path) -> list[str]:
+    """The files under ``root`` whose generated table is not the one the declarations give."""
+    return [name for name, _ in _outdated(root)]
 
 
 def update(root: Path) -> list[str]:
     """Rewrite the generated tables of the files under ``root``; the files changed."""
-    changed = []
-    for name, block in generated().items():
-        path = root / name
-        text = path.read_text(encoding="utf-8")
-        head, body, tail = _split(text, name)
-        if body.strip("\n") != block:
-            path.write_text(f"{head}{BEGIN}\n{block}\n{END}{tail}", encoding="utf-8")
-            changed.append(name)
-    return changed
+    changed = _outdated(root)
+    for name, text in changed:
+        (root / name).write_text(text, encoding="utf-8")
+    return [name for name, _ in changed]
 
 
 if __name__ == "__main__":  # pragma: no cover - make docs-tables

@@ -91,4 +91,4 @@ def test_docs_list_every_field():
     from ugvbench.env.config import fields_markdown
 
     docs = (Path(__file__).parents[2] / "docs" / "environment.md").read_text()
-    assert fields_markdown() in docs, "docs/environment.md is out of date: paste fields_markdown()"
+    assert fields_markdown() in docs, "docs/environment.md is out of date: run `make docs-tables`"

@@ -367,7 +367,7 @@ def figure_entries(name: str, found: GenericFindings | None = None) -> list[Figu
 
 # --- the report's section --------------------------------------------------------------------
 def _iv(i: Interval) -> str:
-    return f"{i.estimate:.2f} [{i.low:.2f}, {i.high:.2f}]" if i.n > 1 else f"{i.estimate:.2f}"
+    return i.text(".2f") if i.n > 1 else f"{i.estimate:.2f}"
 
 
 def summary(found: GenericFindings) -> list[str]:
